@@ -1,0 +1,147 @@
+"""``probe-plan``: plan a reorientation offline (no ROS graph), print it, write JSON.
+
+Example::
+
+    probe-plan --object bracket --start 0,0,0,1 --goal 0.7071,0,0,0.7071 --output plan.json
+
+Exit status: 0 on success, 2 for a bad request (message on stderr), 3 when no plan
+exists, 4 on a time-out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from probe_planner.core.errors import (
+    InvalidRequestError,
+    NoPathError,
+    PlannerError,
+    PlanningTimeoutError,
+)
+from probe_planner.core.objects import bundled_object_names, resolve_object
+from probe_planner.core.params import PlannerParams
+from probe_planner.core.plan import plan_to_json
+from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.probes import default_probe_set, load_probe_set
+
+
+def default_cache_dir() -> Path:
+    """``$PROBE_PLANNER_CACHE`` or ``~/.cache/probe_planner``."""
+    env = os.environ.get("PROBE_PLANNER_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "probe_planner"
+
+
+def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers") from None
+    if len(values) != n or not all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"{what} must be {n} finite comma-separated numbers")
+    return values
+
+
+def _quat_arg(text: str) -> tuple[float, ...]:
+    q = np.array(_floats(text, 4, "a quaternion x,y,z,w"))
+    norm = np.linalg.norm(q)
+    if norm < 1e-9:
+        raise argparse.ArgumentTypeError("the zero quaternion is not a rotation")
+    if abs(norm - 1) > 1e-3:
+        raise argparse.ArgumentTypeError(f"quaternion {text} is not unit (|q| = {norm:.4f})")
+    return tuple(q / norm)
+
+
+def _grasp_arg(text: str) -> tuple[int, ...]:
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError("a grasp is 4 comma-separated contact ids") from None
+    if len(values) != 4:
+        raise argparse.ArgumentTypeError("a grasp is 4 comma-separated contact ids")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="probe-plan",
+        description="Plan an in-hand reorientation with four probes (offline, no ROS).",
+    )
+    p.add_argument("--object", required=True,
+                   help=f"bundled object ({', '.join(bundled_object_names())}) or mesh path")
+    p.add_argument("--start", type=_quat_arg, default=(0.0, 0.0, 0.0, 1.0),
+                   help="start orientation x,y,z,w (default identity)")
+    p.add_argument("--goal", type=_quat_arg, required=True, help="goal orientation x,y,z,w")
+    p.add_argument("--start-position", type=lambda t: _floats(t, 3, "a position"),
+                   default=(0.0, 0.0, 0.0), help="object position at start x,y,z [µm]")
+    p.add_argument("--goal-position", type=lambda t: _floats(t, 3, "a position"),
+                   default=None, help="object position at goal x,y,z [µm] (default: start)")
+    p.add_argument("--start-grasp", type=_grasp_arg, default=None,
+                   help="contact id per probe 1..4 (0 = idle), e.g. 3,17,0,29")
+    p.add_argument("--sampling", choices=("octa", "ico"), default="octa")
+    p.add_argument("--generations", type=int, default=4)
+    p.add_argument("--no-adhesion", action="store_true",
+                   help="ignore adhesion (default: worst-case adhesion model)")
+    p.add_argument("--contacts", type=int, default=PlannerParams.n_contacts,
+                   help="target number of contact points n_c")
+    p.add_argument("--probes", type=Path, default=None, help="probe layout YAML")
+    p.add_argument("--time-limit", type=float, default=None, help="search time limit [s]")
+    p.add_argument("--cache-dir", type=Path, default=None,
+                   help="graph cache directory (default $PROBE_PLANNER_CACHE or "
+                        "~/.cache/probe_planner)")
+    p.add_argument("--no-cache", action="store_true", help="always rebuild the graph")
+    p.add_argument("--output", type=Path, default=None, help="write the probe-plan/1 JSON here")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f"[probe-plan] {line}", file=sys.stderr, flush=True)
+
+    try:
+        obj = resolve_object(args.object, allow_any_path=True)
+        probes = load_probe_set(args.probes) if args.probes else default_probe_set()
+        params = PlannerParams(
+            sampling=args.sampling,
+            generations=args.generations,
+            adhesion=not args.no_adhesion,
+            n_contacts=args.contacts,
+        )
+        cache = None if args.no_cache else (args.cache_dir or default_cache_dir())
+        planner = Planner(obj, probes, params, cache_dir=cache, progress=progress)
+        request = PlanRequest(
+            start_orientation=args.start,
+            goal_orientation=args.goal,
+            start_position=args.start_position,
+            goal_position=args.goal_position or args.start_position,
+            start_grasp=args.start_grasp,
+            time_limit=args.time_limit,
+        )
+        plan = planner.plan(request)
+    except NoPathError as exc:
+        print(f"probe-plan: no plan: {exc}", file=sys.stderr)
+        return 3
+    except PlanningTimeoutError as exc:
+        print(f"probe-plan: time-out: {exc}", file=sys.stderr)
+        return 4
+    except (InvalidRequestError, PlannerError) as exc:
+        print(f"probe-plan: error [{exc.code}]: {exc}", file=sys.stderr)
+        return 2
+    print(plan.summary())
+    if args.output:
+        args.output.parent.mkdir(parents=True, exist_ok=True)
+        args.output.write_text(plan_to_json(plan))
+        print(f"plan written to {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,759 @@
+"""The manipulation graph: (orientation, grasp) nodes, rotation edges and gait edges.
+
+Design §2. Everything is vectorised over orientations, grasps and contact pairs; the only
+Python loops run over a handful of probe pairs or over chunks.
+
+Vocabulary
+----------
+- *grasp catalogue*: every assignment of a force-closure contact triple to three of the four
+  probes (the fourth idle); row ``g`` of ``grasps`` holds the contact id (1..n_c) per probe,
+  0 for the idle probe. Force closure does not depend on the orientation (weight is
+  neglected), so unstable grasps never enter the catalogue.
+- *node*: (sampled orientation ``o``, grasp ``g``) where ``g`` is eligible at ``o``:
+  accessible (eq. 2) and the three cones pairwise apart.
+- *rotation edge*: same grasp, two adjacent orientations; accessibility holds along the
+  whole rotation (closed form) and the cones stay apart along it (sampled at δθ with cones
+  inflated by δθ/2, which is conservative). Cost: the rotation angle. Both directions.
+- *gait edge*: same orientation; the idle probe attaches at a new contact and one grasping
+  probe detaches. The four-probe grasp must be accessible and collision-free (its two new
+  cone pairs are checked; the other four pairs are already checked in the two nodes).
+  Without adhesion both three-probe grasps are force closure (they are nodes). With the
+  worst-case adhesion model the remaining three probes must also balance the pull-off
+  wrench of the detaching one (precomputed per (triple, contact)). Cost: g_g. Directed
+  (adhesion makes the two directions differ).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+
+from probe_planner.core import accessibility, collision, stability
+from probe_planner.core.errors import CacheError
+from probe_planner.core.params import PlannerParams
+from probe_planner.core.sampling import OrientationSet, sample_orientations
+
+CACHE_VERSION = 1
+N_PROBES = 4
+#: The six probe pairs (k < k'), and their code in ``PAIR_CODE[k, k']``.
+PAIRS = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)], dtype=np.int64)
+PAIR_CODE = np.full((N_PROBES, N_PROBES), -1, dtype=np.int64)
+PAIR_CODE[PAIRS[:, 0], PAIRS[:, 1]] = np.arange(len(PAIRS))
+PAIR_CODE[PAIRS[:, 1], PAIRS[:, 0]] = np.arange(len(PAIRS))
+
+Progress = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+# --------------------------------------------------------------------------------------
+# The cell: contacts, probes, parameters and the orientation-independent stability tables
+
+
+@dataclass(frozen=True)
+class CellModel:
+    """Everything about object, probes and physics that the graph is built from.
+
+    Attributes
+    ----------
+    points_object, normals_object : ndarray, shape (n, 3)
+        Contact points [µm] and unit outward normals, object frame (contact id = row + 1).
+    axes_world : ndarray, shape (4, 3)
+        Probe axes, tip → body, world frame.
+    half_angles : ndarray, shape (4,)
+        Physical cone half-angles φ_k [rad].
+    params : PlannerParams
+    torque_scale : float
+        Characteristic length [µm] dividing torques in wrench space (object radius).
+    stability : stability.StabilityTable
+        Force closure and quality of every contact triple.
+    pulloff : ndarray of bool, shape (T, n) or None
+        ``pulloff[t, c]``: triple ``t`` resists the worst-case pull-off of contact ``c``
+        (only with the adhesion model).
+    """
+
+    points_object: np.ndarray
+    normals_object: np.ndarray
+    axes_world: np.ndarray
+    half_angles: np.ndarray
+    params: PlannerParams
+    torque_scale: float
+    stability: stability.StabilityTable
+    pulloff: np.ndarray | None
+
+    @property
+    def n_contacts(self) -> int:
+        return len(self.points_object)
+
+    @property
+    def phi_l(self) -> np.ndarray:
+        """Admissible accessibility angle per probe φ_k + Δφ [rad], shape (4,)."""
+        return self.half_angles + self.params.margin
+
+    @property
+    def collision_half_angles(self) -> np.ndarray:
+        """Half-angles [rad] used in the probe–probe test, shape (4,)."""
+        return self.half_angles + self.params.collision_margin
+
+
+def make_cell_model(
+    points_object: np.ndarray,
+    normals_object: np.ndarray,
+    axes_world: np.ndarray,
+    half_angles: np.ndarray,
+    params: PlannerParams,
+    torque_scale: float,
+    progress: Progress = _quiet,
+) -> CellModel:
+    """Compute the stability tables and bundle the cell description."""
+    points = np.ascontiguousarray(points_object, dtype=float)
+    normals = np.ascontiguousarray(normals_object, dtype=float)
+    t0 = time.perf_counter()
+    table = stability.stability_table(
+        points, normals, params.mu, params.f_max, params.pyramid_sides, torque_scale
+    )
+    progress(
+        f"stability: {int(table.is_fc.sum())} of {len(table.triples)} contact triples are "
+        f"force closure ({time.perf_counter() - t0:.2f} s)"
+    )
+    pulloff = None
+    if params.adhesion:
+        t0 = time.perf_counter()
+        pulloff = stability.pulloff_table(
+            table,
+            points,
+            normals,
+            params.mu,
+            params.f_max,
+            params.f_pulloff,
+            params.pyramid_sides,
+            torque_scale,
+        )
+        progress(
+            f"adhesion: {int(pulloff.sum())} (triple, detaching contact) pairs resist the "
+            f"pull-off ({time.perf_counter() - t0:.2f} s)"
+        )
+    return CellModel(
+        points_object=points,
+        normals_object=normals,
+        axes_world=np.asarray(axes_world, dtype=float),
+        half_angles=np.asarray(half_angles, dtype=float),
+        params=params,
+        torque_scale=float(torque_scale),
+        stability=table,
+        pulloff=pulloff,
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Grasp catalogue
+
+
+@dataclass(frozen=True)
+class GraspCatalogue:
+    """Every force-closure triple assigned to three of the four probes.
+
+    Attributes
+    ----------
+    contacts : ndarray of int16, shape (G, 4)
+        Contact id per probe (1..n_c), 0 for the idle probe.
+    idle : ndarray of int8, shape (G,)
+        Index of the idle probe.
+    active : ndarray of int64, shape (G, 3)
+        The three grasping probes, increasing.
+    active_contacts : ndarray of int64, shape (G, 3)
+        0-based contact index of each grasping probe (same order as ``active``).
+    triple : ndarray of int64, shape (G,)
+        Row of the (sorted) contact triple in the stability table.
+    """
+
+    contacts: np.ndarray
+    idle: np.ndarray
+    active: np.ndarray
+    active_contacts: np.ndarray
+    triple: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.contacts)
+
+    def find(self, grasps: np.ndarray) -> np.ndarray:
+        """Row of each grasp (contact ids per probe), -1 where not in the catalogue.
+
+        Parameters
+        ----------
+        grasps : ndarray of int, shape (m, 4)
+        """
+        keys = _grasp_keys(self.contacts)
+        order = np.argsort(keys)
+        q = _grasp_keys(np.asarray(grasps).reshape(-1, N_PROBES))
+        pos = np.searchsorted(keys[order], q)
+        pos = np.minimum(pos, len(keys) - 1)
+        rows = order[pos]
+        return np.where(keys[rows] == q, rows, -1)
+
+
+def _grasp_keys(contacts: np.ndarray) -> np.ndarray:
+    c = np.asarray(contacts, dtype=np.int64)
+    return ((c[:, 0] * 256 + c[:, 1]) * 256 + c[:, 2]) * 256 + c[:, 3]
+
+
+_PERMUTATIONS = np.array(
+    [(0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)], dtype=np.int64
+)
+
+
+def make_grasp_catalogue(table: stability.StabilityTable) -> GraspCatalogue:
+    """All probe assignments of the force-closure triples (6 orders × 4 idle probes)."""
+    fc_rows = np.flatnonzero(table.is_fc)
+    triples = np.asarray(table.triples, dtype=np.int64)[fc_rows]  # (F, 3)
+    # (F, 6, 3): contacts in the order given to the three active probes.
+    ordered = triples[:, _PERMUTATIONS]
+    parts_contacts, parts_idle, parts_active, parts_triple = [], [], [], []
+    for idle in range(N_PROBES):
+        active = np.array([k for k in range(N_PROBES) if k != idle], dtype=np.int64)
+        cont = np.zeros((len(fc_rows), 6, N_PROBES), dtype=np.int16)
+        cont[:, :, active] = ordered + 1
+        parts_contacts.append(cont.reshape(-1, N_PROBES))
+        parts_idle.append(np.full(len(fc_rows) * 6, idle, dtype=np.int8))
+        parts_active.append(np.broadcast_to(active, (len(fc_rows) * 6, 3)))
+        parts_triple.append(np.repeat(fc_rows, 6))
+    contacts = np.concatenate(parts_contacts)
+    active = np.concatenate(parts_active).astype(np.int64)
+    return GraspCatalogue(
+        contacts=contacts,
+        idle=np.concatenate(parts_idle),
+        active=active,
+        active_contacts=np.take_along_axis(contacts.astype(np.int64), active, axis=1) - 1,
+        triple=np.concatenate(parts_triple).astype(np.int64),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Geometry over many orientations
+
+
+def accessible_contacts(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray:
+    """Which probe can touch which contact (eq. 2).
+
+    Parameters
+    ----------
+    R_object2world : ndarray, shape (M, 3, 3)
+
+    Returns
+    -------
+    ndarray of bool, shape (M, 4, n)
+    """
+    phi_ref = float(cell.phi_l[0])
+    margin = accessibility.accessibility_margin(
+        R_object2world, cell.axes_world, cell.normals_object, phi_ref
+    )
+    # Per-probe half-angles: shift each probe's row to its own sin φ_l.
+    margin = margin + (np.sin(phi_ref) - np.sin(cell.phi_l))[None, :, None]
+    return margin >= 0.0
+
+
+def pair_offsets(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray:
+    """Tip offsets ``R (p_j − p_i)`` between all contact pairs, world frame [µm].
+
+    Returns
+    -------
+    ndarray, shape (M, n, n, 3)
+    """
+    diff = cell.points_object[None, :, :] - cell.points_object[:, None, :]  # (n, n, 3): p_j − p_i
+    return np.einsum("mab,ijb->mija", R_object2world, diff)
+
+
+def cones_free_static(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray:
+    """Probe–probe separation for every probe pair and contact pair.
+
+    Returns
+    -------
+    ndarray of bool, shape (M, 6, n, n)
+        ``[m, p, i, j]``: probe ``PAIRS[p][0]`` at contact ``i`` and probe ``PAIRS[p][1]``
+        at contact ``j`` have disjoint cones at orientation ``m`` (``False`` on i == j).
+    """
+    R = np.asarray(R_object2world, dtype=float)
+    n = cell.n_contacts
+    free = np.zeros((len(R), len(PAIRS), n, n), dtype=bool)
+    ha = cell.collision_half_angles
+    # Chunk over orientations to bound the temporary (chunk, n, n, 3) arrays.
+    chunk = max(1, 200_000 // max(1, n * n))
+    for lo in range(0, len(R), chunk):
+        d = pair_offsets(cell, R[lo : lo + chunk])
+        for p, (ka, kb) in enumerate(PAIRS):
+            free[lo : lo + chunk, p] = ~collision.cones_intersect(
+                d, cell.axes_world[ka], cell.axes_world[kb], ha[ka], ha[kb]
+            )
+    free[:, :, np.arange(n), np.arange(n)] = False
+    return free
+
+
+def eligible_grasps(
+    cell: CellModel, cat: GraspCatalogue, acc: np.ndarray, free: np.ndarray
+) -> np.ndarray:
+    """Eligibility of every catalogue grasp at every orientation.
+
+    Parameters
+    ----------
+    acc : ndarray of bool, shape (M, 4, n)
+        From :func:`accessible_contacts`.
+    free : ndarray of bool, shape (M, 6, n, n)
+        From :func:`cones_free_static`.
+
+    Returns
+    -------
+    ndarray of bool, shape (M, G)
+    """
+    a, c = cat.active, cat.active_contacts
+    ok = acc[:, a[:, 0], c[:, 0]] & acc[:, a[:, 1], c[:, 1]] & acc[:, a[:, 2], c[:, 2]]
+    for u, v in ((0, 1), (0, 2), (1, 2)):
+        ok &= free[:, PAIR_CODE[a[:, u], a[:, v]], c[:, u], c[:, v]]
+    return ok
+
+
+def rotation_feasible(
+    cell: CellModel,
+    cat: GraspCatalogue,
+    R_from: np.ndarray,
+    axis_world: np.ndarray,
+    angle: np.ndarray,
+    edge: np.ndarray,
+    grasp: np.ndarray,
+) -> np.ndarray:
+    """Whether grasp ``grasp[i]`` can perform rotation ``edge[i]`` all along it.
+
+    Parameters
+    ----------
+    R_from : ndarray, shape (P, 3, 3)
+        Orientation at the start of each rotation (object→world).
+    axis_world : ndarray, shape (P, 3)
+        Unit rotation axis, world frame; ``R(s) = rot(axis, s) · R_from``.
+    angle : ndarray, shape (P,)
+        Rotation angle [rad].
+    edge, grasp : ndarray of int, shape (m,)
+        Pairs (rotation, catalogue row) to test; both end orientations are assumed
+        eligible for the grasp (the caller intersects the node sets).
+
+    Returns
+    -------
+    ndarray of bool, shape (m,)
+    """
+    edge = np.asarray(edge, dtype=np.int64)
+    grasp = np.asarray(grasp, dtype=np.int64)
+    if len(edge) == 0:
+        return np.zeros(0, dtype=bool)
+    phi_ref = float(cell.phi_l[0])
+    # Closed-form accessibility along every rotation for every (probe, contact): (P, 4, n).
+    acc_along = accessibility.accessible_along_rotation(
+        R_from, axis_world, angle, cell.axes_world, cell.normals_object, phi_ref
+    )
+    if not np.allclose(cell.phi_l, phi_ref):
+        # Different probe half-angles: fall back to the exact test probe by probe.
+        for k in range(N_PROBES):
+            acc_along[:, k] = accessibility.accessible_along_rotation(
+                R_from, axis_world, angle, cell.axes_world[k : k + 1],
+                cell.normals_object, float(cell.phi_l[k]),
+            )[:, 0]
+    a, c = cat.active[grasp], cat.active_contacts[grasp]
+    ok = np.ones(len(edge), dtype=bool)
+    for u in range(3):
+        ok &= acc_along[edge, a[:, u], c[:, u]]
+    # Cone separation along the rotation, only for the (edge, pair, i, j) actually asked.
+    ha = cell.collision_half_angles
+    for u, v in ((0, 1), (0, 2), (1, 2)):
+        sel = np.flatnonzero(ok)
+        if len(sel) == 0:
+            break
+        ka, kb = a[sel, u], a[sel, v]
+        ci, cj = c[sel, u], c[sel, v]
+        e = edge[sel]
+        # Deduplicate: many grasps share a (rotation, probe pair, contact pair).
+        key = ((e * N_PROBES + ka) * N_PROBES + kb) * cell.n_contacts
+        key = (key + ci) * cell.n_contacts + cj
+        ukey, inverse = np.unique(key, return_inverse=True)
+        first = np.zeros(len(ukey), dtype=np.int64)
+        first[inverse] = np.arange(len(key))
+        ue, uka, ukb, uci, ucj = e[first], ka[first], kb[first], ci[first], cj[first]
+        d0 = np.einsum(
+            "mab,mb->ma",
+            R_from[ue],
+            cell.points_object[ucj] - cell.points_object[uci],
+        )
+        apart = collision.cones_apart_along_rotation(
+            d0,
+            axis_world[ue],
+            angle[ue],
+            cell.axes_world[uka],
+            cell.axes_world[ukb],
+            ha[uka],
+            ha[ukb],
+            cell.params.collision_step,
+        )
+        ok[sel] &= apart[inverse]
+    return ok
+
+
+def gait_pairs(
+    cell: CellModel,
+    cat: GraspCatalogue,
+    node_orient: np.ndarray,
+    node_grasp: np.ndarray,
+    free: np.ndarray,
+    free_orient: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """All gait edges among nodes that share an orientation.
+
+    Parameters
+    ----------
+    node_orient, node_grasp : ndarray of int, shape (N,)
+        Orientation index and catalogue row of each node.
+    free : ndarray of bool, shape (M', 6, n, n)
+        Static cone separation, indexed by ``free_orient[node_orient]`` (or by
+        ``node_orient`` when ``free_orient`` is None).
+
+    Returns
+    -------
+    src, dst : ndarray of int64, shape (E,)
+        Directed gait edges (node ids, positions in the input arrays).
+    """
+    node_orient = np.asarray(node_orient, dtype=np.int64)
+    node_grasp = np.asarray(node_grasp, dtype=np.int64)
+    n = cell.n_contacts
+    contacts = cat.contacts[node_grasp].astype(np.int64)  # (N, 4) ids
+    idle = cat.idle[node_grasp].astype(np.int64)
+    # One entry per (node, grasping probe q): q would detach while the idle probe p attaches
+    # (or, read the other way, the node is the result of p having detached and q attached).
+    node_ids = np.repeat(np.arange(len(node_grasp)), 3)
+    p = np.repeat(idle, 3)
+    q = cat.active[node_grasp].reshape(-1)
+    cq = contacts[node_ids, q]  # contact id of q
+    pair = PAIR_CODE[p, q]
+    # The two probes other than p and q keep their contacts: they define the group.
+    others = np.array(
+        [[k for k in range(N_PROBES) if k not in (a, b)] for a, b in PAIRS], dtype=np.int64
+    )
+    o1, o2 = others[pair, 0], others[pair, 1]
+    kept1, kept2 = contacts[node_ids, o1], contacts[node_ids, o2]
+    key = ((node_orient[node_ids] * len(PAIRS) + pair) * (n + 1) + kept1) * (n + 1) + kept2
+    side = (p > q).astype(np.int64)  # side 0: idle probe is the lower of the pair
+    order = np.lexsort((side, key))
+    key, side = key[order], side[order]
+    node_ids, p, q, cq, pair = node_ids[order], p[order], q[order], cq[order], pair[order]
+    # Group boundaries and, inside each group, the split between the two sides.
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    ends = np.r_[starts[1:], len(key)]
+    is0 = (side == 0).astype(np.int64)
+    n_side0 = np.add.reduceat(is0, starts) if len(starts) else np.zeros(0, dtype=np.int64)
+    n_side1 = (ends - starts) - n_side0
+    # Cross pairs: every side-0 entry with every side-1 entry of its group.
+    group_of = np.repeat(np.arange(len(starts)), ends - starts)
+    a_idx = np.flatnonzero(is0)
+    reps = n_side1[group_of[a_idx]]
+    a_rep = np.repeat(a_idx, reps)
+    first1 = (starts + n_side0)[group_of[a_rep]]
+    offset = np.arange(len(a_rep)) - np.repeat(np.cumsum(reps) - reps, reps)
+    b_rep = first1 + offset
+    # Entry a: node A with idle p_a (= the pair's lower probe) and q_a grasping at cq_a.
+    # Entry b: node B with idle p_b = q_a and p_a grasping at cq_b.
+    na, nb = node_ids[a_rep], node_ids[b_rep]
+    ca, cb = cq[a_rep], cq[b_rep]  # ca: contact of q_a in A; cb: contact of p_a in B
+    valid = ca != cb
+    o = node_orient[na]
+    fo = o if free_orient is None else free_orient[o]
+    # The four-probe grasp adds the pair (p_a @ cb, q_a @ ca); on side 0, p_a < q_a, so
+    # p_a is the pair's first probe.
+    valid &= free[fo, pair[a_rep], cb - 1, ca - 1]
+    na, nb, ca, cb = na[valid], nb[valid], ca[valid], cb[valid]
+    if cell.pulloff is None:
+        src = np.concatenate([na, nb])
+        dst = np.concatenate([nb, na])
+        return src, dst
+    # A → B: probe q_a (contact ca) detaches, B's triple must resist its pull-off.
+    ab = cell.pulloff[cat.triple[node_grasp[nb]], ca - 1]
+    # B → A: probe p_a (contact cb) detaches, A's triple must resist it.
+    ba = cell.pulloff[cat.triple[node_grasp[na]], cb - 1]
+    src = np.concatenate([na[ab], nb[ba]])
+    dst = np.concatenate([nb[ab], na[ba]])
+    return src, dst
+
+
+# --------------------------------------------------------------------------------------
+# The graph
+
+
+@dataclass(frozen=True)
+class GraphStats:
+    """Sizes and provenance of a graph."""
+
+    sampling: str
+    generations: int
+    adhesion: bool
+    contacts: int
+    orientations: int
+    elementary_rotations: int
+    grasps: int
+    nodes: int
+    rotation_edges: int
+    gait_edges: int
+    build_time_s: float
+    from_cache: bool
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class ManipulationGraph:
+    """The searchable graph.
+
+    Attributes
+    ----------
+    cell : CellModel
+    catalogue : GraspCatalogue
+    orientations : OrientationSet
+    node_orient, node_grasp : ndarray of int32, shape (N,)
+        Orientation index and catalogue row of each node; nodes are sorted by
+        (orientation, grasp).
+    adjacency : scipy.sparse.csr_matrix, shape (N, N)
+        Directed edge costs [rad]; an edge joining two orientations is a rotation, one
+        within an orientation is a gait.
+    edge_src : ndarray of int32, shape (E,)
+        Row (source node) of each stored entry of ``adjacency`` (CSR order).
+    stats : GraphStats
+    """
+
+    cell: CellModel
+    catalogue: GraspCatalogue
+    orientations: OrientationSet
+    node_orient: np.ndarray
+    node_grasp: np.ndarray
+    adjacency: sp.csr_matrix
+    edge_src: np.ndarray
+    stats: GraphStats
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.node_orient)
+
+    def node_id(self, orient: np.ndarray, grasp: np.ndarray) -> np.ndarray:
+        """Node id of (orientation, catalogue row) pairs, -1 where not a node."""
+        G = len(self.catalogue)
+        keys = self.node_orient.astype(np.int64) * G + self.node_grasp
+        q = np.asarray(orient, dtype=np.int64) * G + np.asarray(grasp, dtype=np.int64)
+        pos = np.minimum(np.searchsorted(keys, q), len(keys) - 1)
+        return np.where(keys[pos] == q, pos, -1) if len(keys) else np.full(q.shape, -1)
+
+
+def build_graph(
+    cell: CellModel, progress: Progress = _quiet, orientations: OrientationSet | None = None
+) -> ManipulationGraph:
+    """Build the manipulation graph of design §2 for the cell's parameters."""
+    t_start = time.perf_counter()
+    params = cell.params
+    oset = orientations or sample_orientations(
+        params.sampling, params.generations, params.theta_samp
+    )
+    cat = make_grasp_catalogue(cell.stability)
+    progress(
+        f"graph: {oset.n_orientations} orientations, {oset.n_elementary_rotations} elementary "
+        f"rotations, {len(cat)} candidate grasps ({params.sampling}, N={params.generations}, "
+        f"adhesion={'on' if params.adhesion else 'off'})"
+    )
+    R = oset.matrices
+    t0 = time.perf_counter()
+    acc = accessible_contacts(cell, R)
+    free = cones_free_static(cell, R)
+    elig = eligible_grasps(cell, cat, acc, free)
+    node_orient, node_grasp = np.nonzero(elig)
+    progress(f"nodes: {len(node_orient)} eligible ({time.perf_counter() - t0:.2f} s)")
+    G = len(cat)
+    node_keys = node_orient.astype(np.int64) * G + node_grasp
+
+    # Rotation edges: candidates are grasps eligible at both ends of an adjacency.
+    t0 = time.perf_counter()
+    ei, ej = oset.edges[:, 0], oset.edges[:, 1]
+    rot_src, rot_dst = [], []
+    n_edges = len(ei)
+    chunk = max(1, 4_000_000 // max(1, G))
+    R_from = R[ei]
+    for lo in range(0, n_edges, chunk):
+        hi = min(n_edges, lo + chunk)
+        both = elig[ei[lo:hi]] & elig[ej[lo:hi]]
+        e_loc, g = np.nonzero(both)
+        e = e_loc + lo
+        ok = rotation_feasible(
+            cell, cat, R_from, oset.edge_axis_world, oset.edge_angle, e, g
+        )
+        e, g = e[ok], g[ok]
+        src = np.searchsorted(node_keys, ei[e].astype(np.int64) * G + g)
+        dst = np.searchsorted(node_keys, ej[e].astype(np.int64) * G + g)
+        rot_src.append(np.concatenate([src, dst]))
+        rot_dst.append(np.concatenate([dst, src]))
+        progress(f"rotation edges: {hi}/{n_edges} adjacencies checked")
+    rot_src = np.concatenate(rot_src) if rot_src else np.zeros(0, dtype=np.int64)
+    rot_dst = np.concatenate(rot_dst) if rot_dst else np.zeros(0, dtype=np.int64)
+    progress(f"rotation edges: {len(rot_src)} ({time.perf_counter() - t0:.2f} s)")
+
+    t0 = time.perf_counter()
+    gait_src, gait_dst = gait_pairs(cell, cat, node_orient, node_grasp, free)
+    progress(f"gait edges: {len(gait_src)} ({time.perf_counter() - t0:.2f} s)")
+
+    adjacency, edge_src = _assemble(
+        oset, node_orient, rot_src, rot_dst, gait_src, gait_dst, params.gait_cost
+    )
+    stats = GraphStats(
+        sampling=params.sampling,
+        generations=params.generations,
+        adhesion=params.adhesion,
+        contacts=cell.n_contacts,
+        orientations=oset.n_orientations,
+        elementary_rotations=oset.n_elementary_rotations,
+        grasps=len(cat),
+        nodes=len(node_orient),
+        rotation_edges=len(rot_src),
+        gait_edges=len(gait_src),
+        build_time_s=time.perf_counter() - t_start,
+        from_cache=False,
+    )
+    progress(f"graph built in {stats.build_time_s:.2f} s")
+    return ManipulationGraph(
+        cell=cell,
+        catalogue=cat,
+        orientations=oset,
+        node_orient=node_orient.astype(np.int32),
+        node_grasp=node_grasp.astype(np.int32),
+        adjacency=adjacency,
+        edge_src=edge_src,
+        stats=stats,
+    )
+
+
+def _assemble(oset, node_orient, rot_src, rot_dst, gait_src, gait_dst, gait_cost):
+    """CSR adjacency of rotation edges (cost = angle) and gait edges (cost = g_g)."""
+    n = len(node_orient)
+    R = oset.rotations
+    o_src, o_dst = node_orient[rot_src], node_orient[rot_dst]
+    rot_cost = (R[o_dst] * R[o_src].inv()).magnitude() if len(rot_src) else np.zeros(0)
+    src = np.concatenate([rot_src, gait_src]).astype(np.int64)
+    dst = np.concatenate([rot_dst, gait_dst]).astype(np.int64)
+    cost = np.concatenate([rot_cost, np.full(len(gait_src), float(gait_cost))])
+    order = np.lexsort((dst, src))
+    src, dst, cost = src[order], dst[order], cost[order]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    index_dtype = np.int32 if len(dst) < 2**31 else np.int64
+    adjacency = sp.csr_matrix(
+        (cost, dst.astype(index_dtype), indptr.astype(index_dtype)), shape=(n, n)
+    )
+    return adjacency, src.astype(np.int32)
+
+
+# --------------------------------------------------------------------------------------
+# Cache
+
+
+def cache_key(cell: CellModel, object_digest: str) -> str:
+    """Hex digest naming a graph: object, contacts, probes, parameters, code version."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"version": CACHE_VERSION, "object": object_digest,
+                         "params": cell.params.to_dict(),
+                         "torque_scale": cell.torque_scale}, sort_keys=True).encode())
+    for arr in (cell.points_object, cell.normals_object, cell.axes_world, cell.half_angles):
+        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def save_graph(graph: ManipulationGraph, path: Path, key: str) -> None:
+    """Write the graph arrays to ``path`` (uncompressed .npz: reload is a memcpy)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".tmp{os.getpid()}")
+    arrays = {
+        "key": np.array(key),
+        "stats": np.array(json.dumps(graph.stats.to_dict())),
+        "node_orient": graph.node_orient,
+        "node_grasp": graph.node_grasp,
+        "indptr": graph.adjacency.indptr,
+        "indices": graph.adjacency.indices,
+        "data": graph.adjacency.data,
+        "edge_src": graph.edge_src,
+    }
+    with open(tmp, "wb") as fh:
+        np.savez(fh, **arrays)
+    os.replace(tmp, path)  # atomic: a crash never leaves a half-written cache file
+
+
+def load_graph(cell: CellModel, path: Path, key: str) -> ManipulationGraph:
+    """Read a graph written by :func:`save_graph`; CacheError if it does not match."""
+    t0 = time.perf_counter()
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if str(z["key"]) != key:
+                raise CacheError(f"cache file {path} belongs to another graph")
+            stats = json.loads(str(z["stats"]))
+            node_orient = z["node_orient"]
+            node_grasp = z["node_grasp"]
+            n = len(node_orient)
+            adjacency = sp.csr_matrix((z["data"], z["indices"], z["indptr"]), shape=(n, n))
+            edge_src = z["edge_src"]
+    except (OSError, KeyError, ValueError) as exc:
+        raise CacheError(f"cannot read graph cache {path}: {exc}") from None
+    params = cell.params
+    oset = sample_orientations(params.sampling, params.generations, params.theta_samp)
+    stats.update(build_time_s=time.perf_counter() - t0, from_cache=True)
+    return ManipulationGraph(
+        cell=cell,
+        catalogue=make_grasp_catalogue(cell.stability),
+        orientations=oset,
+        node_orient=node_orient,
+        node_grasp=node_grasp,
+        adjacency=adjacency,
+        edge_src=edge_src,
+        stats=GraphStats(**stats),
+    )
+
+
+def load_or_build_graph(
+    cell: CellModel,
+    object_digest: str,
+    cache_dir: Path | None,
+    progress: Progress = _quiet,
+) -> ManipulationGraph:
+    """Reload the graph from ``cache_dir`` when its key matches, else build and store it."""
+    if cache_dir is None:
+        return build_graph(cell, progress)
+    key = cache_key(cell, object_digest)
+    path = Path(cache_dir) / f"graph-{key[:24]}.npz"
+    if path.exists():
+        try:
+            graph = load_graph(cell, path, key)
+            progress(f"graph loaded from cache {path} in {graph.stats.build_time_s:.2f} s")
+            return graph
+        except CacheError as exc:
+            progress(f"ignoring unusable cache: {exc}; rebuilding")
+    graph = build_graph(cell, progress)
+    try:
+        save_graph(graph, path, key)
+        progress(f"graph cached in {path}")
+    except OSError as exc:
+        progress(f"could not write graph cache {path}: {exc}")
+    return graph
+
+
+def graph_bytes(graph: ManipulationGraph) -> int:
+    """Approximate memory held by the graph arrays [bytes]."""
+    a = graph.adjacency
+    return int(
+        a.data.nbytes + a.indices.nbytes + a.indptr.nbytes + graph.edge_src.nbytes
+        + graph.node_orient.nbytes + graph.node_grasp.nbytes
+    )

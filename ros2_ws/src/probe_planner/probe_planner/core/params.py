@@ -1,0 +1,108 @@
+"""Planner parameters (paper defaults) as one frozen dataclass."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+
+from probe_planner.core.errors import ConfigError
+
+SAMPLINGS = ("octa", "ico")
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Physical and sampling parameters of the planner.
+
+    Attributes
+    ----------
+    half_angle : float
+        Probe cone half-angle φ [rad] (paper: π/6).
+    margin : float
+        Safety margin Δφ [rad] added to φ for accessibility (paper: π/20).
+    mu : float
+        Coulomb friction coefficient at the probe tips (paper: 0.5).
+    f_max : float
+        Largest force a grasping probe applies [µN] (paper: 1).
+    f_pulloff : float
+        Pull-off (adhesion) force of a detaching probe [µN] (paper: 0.5).
+    gait_cost : float
+        Cost g_g of one finger-gaiting step [rad] (paper: π).
+    adhesion : bool
+        Worst-case adhesion model on gait edges (paper §4.1).
+    sampling : str
+        ``"octa"`` or ``"ico"`` geodesic sampling of SO(3).
+    generations : int
+        Number of generations N (paper: 4).
+    theta_samp : float
+        Rotation angle step between generations θ_samp [rad] (paper: π/6).
+    n_contacts : int
+        Target number of contact points n_c on the object (paper: 41–44).
+    pyramid_sides : int
+        Sides of the inscribed pyramid that linearises each friction cone.
+    collision_step : float
+        Angular step δθ [rad] at which cone separation is checked along rotations;
+        the check inflates the cones by δθ/2 so it is conservative between samples.
+    collision_margin : float
+        Extra half-angle [rad] added to the cones in the probe–probe test.
+    contact_seed : int
+        Seed of the contact sampler's ``numpy.random.Generator``.
+    """
+
+    half_angle: float = math.pi / 6
+    margin: float = math.pi / 20
+    mu: float = 0.5
+    f_max: float = 1.0
+    f_pulloff: float = 0.5
+    gait_cost: float = math.pi
+    adhesion: bool = True
+    sampling: str = "octa"
+    generations: int = 4
+    theta_samp: float = math.pi / 6
+    n_contacts: int = 44
+    pyramid_sides: int = 4
+    collision_step: float = math.radians(2.0)
+    collision_margin: float = 0.0
+    contact_seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.sampling not in SAMPLINGS:
+            raise ConfigError(f"sampling must be one of {SAMPLINGS}, got {self.sampling!r}")
+        if not (isinstance(self.generations, int) and 1 <= self.generations <= 8):
+            raise ConfigError(f"generations must be an integer in 1..8, got {self.generations!r}")
+        for name in ("half_angle", "margin", "mu", "f_max", "theta_samp", "collision_step"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be finite and > 0, got {value!r}")
+        for name in ("f_pulloff", "gait_cost", "collision_margin"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0):
+                raise ConfigError(f"{name} must be finite and >= 0, got {value!r}")
+        if self.half_angle + self.margin >= math.pi / 2:
+            raise ConfigError("half_angle + margin must be < π/2")
+        if not (isinstance(self.n_contacts, int) and 4 <= self.n_contacts <= 200):
+            raise ConfigError(f"n_contacts must be an integer in 4..200, got {self.n_contacts!r}")
+        if not (isinstance(self.pyramid_sides, int) and self.pyramid_sides >= 3):
+            raise ConfigError(f"pyramid_sides must be an integer >= 3, got {self.pyramid_sides!r}")
+
+    @property
+    def phi_l(self) -> float:
+        """Admissible angle φ_l = φ + Δφ [rad] of the accessibility test (eq. 2)."""
+        return self.half_angle + self.margin
+
+    def to_dict(self) -> dict:
+        """Plain-JSON dict of every field."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> PlannerParams:
+        """Build from a dict, rejecting unknown keys with a clear message."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown planner parameter(s): {', '.join(unknown)}")
+        return cls(**data)
+
+    def with_(self, **changes) -> PlannerParams:
+        """Copy with some fields changed (validated)."""
+        return replace(self, **changes)

@@ -1,0 +1,492 @@
+"""Plan records (frozen dataclasses) and the ``probe-plan/1`` JSON form (design §4).
+
+A :class:`Plan` is self-contained: besides the steps it carries the object, the contact
+points, the probe geometry and the parameters, so that anyone can re-check it without the
+graph it came from. Units: µm, µN, rad; quaternions ``[x, y, z, w]``; orientations map
+object-frame vectors to the world frame.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from probe_planner.core.errors import ConfigError, InvalidRequestError
+from probe_planner.core.params import PlannerParams
+
+FORMAT = "probe-plan/1"
+N_PROBES = 4
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+class StepKind(enum.Enum):
+    """What a step does to the object."""
+
+    ROTATE = "rotate"
+    GAIT = "gait"
+    TRANSLATE = "translate"
+
+
+def _vec3(value: Any, name: str) -> Vec3:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
+        raise InvalidRequestError(f"{name} must be 3 finite numbers, got {value!r}")
+    return (float(arr[0]), float(arr[1]), float(arr[2]))
+
+
+def _quat(value: Any, name: str) -> Quat:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (4,) or not np.all(np.isfinite(arr)):
+        raise InvalidRequestError(f"{name} must be 4 finite numbers [x, y, z, w], got {value!r}")
+    norm = float(np.linalg.norm(arr))
+    if abs(norm - 1.0) > 1e-6:
+        raise InvalidRequestError(f"{name} must be a unit quaternion, |q| = {norm:.9g}")
+    if abs(norm - 1.0) > 1e-12:  # keep exact values exact (JSON round trips bit for bit)
+        arr = arr / norm
+    return (float(arr[0]), float(arr[1]), float(arr[2]), float(arr[3]))
+
+
+@dataclass(frozen=True)
+class Grasp:
+    """Contact id per probe 1..4 (``0`` = idle). A planner grasp has exactly one idle probe.
+
+    Attributes
+    ----------
+    contacts : tuple of 4 int
+        ``contacts[k]`` is the contact id (1..n_c) touched by probe ``k + 1``, or 0.
+    """
+
+    contacts: tuple[int, int, int, int]
+
+    def __post_init__(self) -> None:
+        c = tuple(int(x) for x in self.contacts)
+        if len(c) != N_PROBES or any(x < 0 for x in c):
+            raise InvalidRequestError(f"a grasp is 4 contact ids >= 0, got {self.contacts!r}")
+        used = [x for x in c if x]
+        if len(used) != len(set(used)):
+            raise InvalidRequestError(f"a contact point holds one probe at most: {c}")
+        object.__setattr__(self, "contacts", c)
+
+    @property
+    def active_probes(self) -> tuple[int, ...]:
+        """0-based indices of the probes in contact."""
+        return tuple(k for k, c in enumerate(self.contacts) if c)
+
+    @property
+    def idle_probes(self) -> tuple[int, ...]:
+        """0-based indices of the idle probes."""
+        return tuple(k for k, c in enumerate(self.contacts) if not c)
+
+    def to_list(self) -> list[int]:
+        return list(self.contacts)
+
+
+@dataclass(frozen=True)
+class RotateStep:
+    """The three grasping probes rotate the object about a world-frame axis.
+
+    ``orientation_after = rot(axis_world, angle) · orientation_before``.
+    """
+
+    grasp: Grasp
+    axis_world: Vec3
+    angle: float  # [rad], right-handed about axis_world
+    orientation_before: Quat
+    orientation_after: Quat
+    position: Vec3  # object position c during the step, world [µm]
+    kind: StepKind = field(default=StepKind.ROTATE, init=False)
+
+    @property
+    def cost(self) -> float:
+        return abs(self.angle)
+
+
+@dataclass(frozen=True)
+class GaitStep:
+    """Finger gait at fixed orientation: the idle probe attaches, one grasping probe detaches.
+
+    ``forces[k]`` is the force set-point of probe ``k + 1`` on the object while the detaching
+    probe pulls off (world frame [µN]), or ``None`` for probes without a set-point.
+    """
+
+    orientation: Quat
+    grasp_before: Grasp
+    grasp_after: Grasp
+    forces: tuple[Vec3 | None, Vec3 | None, Vec3 | None, Vec3 | None]
+    position: Vec3
+    gait_cost: float = math.pi
+    kind: StepKind = field(default=StepKind.GAIT, init=False)
+
+    @property
+    def attaching_probe(self) -> int:
+        """0-based index of the probe that attaches."""
+        (k,) = set(self.grasp_after.active_probes) - set(self.grasp_before.active_probes)
+        return k
+
+    @property
+    def detaching_probe(self) -> int:
+        """0-based index of the probe that detaches."""
+        (k,) = set(self.grasp_before.active_probes) - set(self.grasp_after.active_probes)
+        return k
+
+    @property
+    def cost(self) -> float:
+        return self.gait_cost
+
+
+@dataclass(frozen=True)
+class TranslateStep:
+    """All engaged probes translate the object by ``delta`` (world frame [µm])."""
+
+    grasp: Grasp
+    orientation: Quat
+    position_before: Vec3
+    delta: Vec3
+    kind: StepKind = field(default=StepKind.TRANSLATE, init=False)
+
+    @property
+    def position_after(self) -> Vec3:
+        return tuple(float(a + b) for a, b in zip(self.position_before, self.delta, strict=True))
+
+    @property
+    def cost(self) -> float:
+        return 0.0
+
+
+Step = RotateStep | GaitStep | TranslateStep
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A complete manipulation plan.
+
+    Attributes
+    ----------
+    object_name, mesh : str
+        Object name and the mesh file it was loaded from.
+    center_mesh : Vec3
+        Origin of the object frame O (centre of mass) in mesh coordinates [µm].
+    params : PlannerParams
+    probe_axes_world : ndarray, shape (4, 3)
+        Unit probe axes, tip → body, world frame.
+    probe_half_angles, probe_lengths : ndarray, shape (4,)
+        Cone half-angles [rad] and modelled cone heights [µm].
+    contact_points, contact_normals : ndarray, shape (n_c, 3)
+        Contact points [µm] and unit outward normals, object frame; contact id = row + 1.
+    start_orientation, goal_orientation : Quat
+    start_position, goal_position : Vec3
+        Object position c, world frame [µm].
+    start_grasp : Grasp
+    steps : tuple of Step
+    stats : dict
+        Planning statistics (time, nodes expanded, graph sizes).
+    """
+
+    object_name: str
+    mesh: str
+    center_mesh: Vec3
+    params: PlannerParams
+    probe_axes_world: np.ndarray
+    probe_half_angles: np.ndarray
+    probe_lengths: np.ndarray
+    contact_points: np.ndarray
+    contact_normals: np.ndarray
+    start_orientation: Quat
+    start_position: Vec3
+    start_grasp: Grasp
+    goal_orientation: Quat
+    goal_position: Vec3
+    steps: tuple[Step, ...]
+    stats: dict = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        for name in (
+            "probe_axes_world",
+            "probe_half_angles",
+            "probe_lengths",
+            "contact_points",
+            "contact_normals",
+        ):
+            arr = np.array(getattr(self, name), dtype=float)
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def cost_rotation(self) -> float:
+        """Sum of rotation angles [rad]."""
+        return float(sum(s.cost for s in self.steps if s.kind is StepKind.ROTATE))
+
+    @property
+    def cost_gait(self) -> float:
+        """Sum of finger-gaiting costs [rad]."""
+        return float(sum(s.cost for s in self.steps if s.kind is StepKind.GAIT))
+
+    @property
+    def cost_total(self) -> float:
+        return self.cost_rotation + self.cost_gait
+
+    @property
+    def n_gaits(self) -> int:
+        return sum(1 for s in self.steps if s.kind is StepKind.GAIT)
+
+    @property
+    def final_grasp(self) -> Grasp:
+        grasp = self.start_grasp
+        for s in self.steps:
+            if s.kind is StepKind.GAIT:
+                grasp = s.grasp_after
+        return grasp
+
+    def summary(self) -> str:
+        """A few human-readable lines: steps, costs, time."""
+        lines = [
+            f"plan for {self.object_name!r}: {len(self.steps)} steps "
+            f"({sum(1 for s in self.steps if s.kind is StepKind.ROTATE)} rotations, "
+            f"{self.n_gaits} gaits, "
+            f"{sum(1 for s in self.steps if s.kind is StepKind.TRANSLATE)} translations)",
+            f"  cost: rotation {self.cost_rotation:.4f} rad + gait {self.cost_gait:.4f} rad"
+            f" = {self.cost_total:.4f} rad",
+        ]
+        if "planning_time_s" in self.stats:
+            lines.append(f"  planning time: {self.stats['planning_time_s'] * 1e3:.1f} ms")
+        lines.append(f"  start grasp {self.start_grasp.to_list()}")
+        for i, s in enumerate(self.steps, 1):
+            if s.kind is StepKind.ROTATE:
+                ax = ", ".join(f"{v:+.3f}" for v in s.axis_world)
+                lines.append(
+                    f"  {i:3d}. rotate {math.degrees(s.angle):7.2f} deg about [{ax}]"
+                    f"  grasp {s.grasp.to_list()}"
+                )
+            elif s.kind is StepKind.GAIT:
+                lines.append(
+                    f"  {i:3d}. gait   probe {s.attaching_probe + 1} attaches, "
+                    f"probe {s.detaching_probe + 1} detaches -> {s.grasp_after.to_list()}"
+                )
+            else:
+                d = ", ".join(f"{v:+.1f}" for v in s.delta)
+                lines.append(f"  {i:3d}. translate by [{d}] um")
+        return "\n".join(lines)
+
+
+def object_rotation(q: Quat) -> Rotation:
+    """scipy Rotation of an ``[x, y, z, w]`` quaternion (object→world)."""
+    return Rotation.from_quat(np.asarray(q, dtype=float))
+
+
+def tip_positions(plan: Plan, grasp: Grasp, orientation: Quat, position: Vec3) -> np.ndarray:
+    """Tip positions of the grasping probes (NaN rows for idle ones).
+
+    Returns
+    -------
+    tips_world : ndarray, shape (4, 3) [µm]
+        ``c + R p`` for each probe in contact; NaN for idle probes (the driver decides
+        where an idle probe waits).
+    """
+    rot = object_rotation(orientation)
+    tips = np.full((N_PROBES, 3), np.nan)
+    for k, cid in enumerate(grasp.contacts):
+        if cid:
+            tips[k] = np.asarray(position) + rot.apply(plan.contact_points[cid - 1])
+    return tips
+
+
+# --------------------------------------------------------------------------------------
+# JSON (probe-plan/1)
+
+
+def _step_to_dict(step: Step) -> dict:
+    if step.kind is StepKind.ROTATE:
+        return {
+            "kind": "rotate",
+            "grasp": step.grasp.to_list(),
+            "axis": list(step.axis_world),
+            "angle": step.angle,
+            "orientation_before": list(step.orientation_before),
+            "orientation_after": list(step.orientation_after),
+            "position": list(step.position),
+        }
+    if step.kind is StepKind.GAIT:
+        return {
+            "kind": "gait",
+            "orientation": list(step.orientation),
+            "grasp_before": step.grasp_before.to_list(),
+            "grasp_after": step.grasp_after.to_list(),
+            "forces": [None if f is None else list(f) for f in step.forces],
+            "position": list(step.position),
+            "cost": step.gait_cost,
+        }
+    return {
+        "kind": "translate",
+        "delta": list(step.delta),
+        "grasp": step.grasp.to_list(),
+        "orientation": list(step.orientation),
+        "position_before": list(step.position_before),
+    }
+
+
+def plan_to_dict(plan: Plan) -> dict:
+    """The ``probe-plan/1`` document of a plan (plain JSON types)."""
+    p = plan.params
+    return {
+        "format": FORMAT,
+        "object": {
+            "name": plan.object_name,
+            "mesh": plan.mesh,
+            "center": list(plan.center_mesh),
+        },
+        "params": {
+            "half_angle": p.half_angle,
+            "margin": p.margin,
+            "mu": p.mu,
+            "f_max": p.f_max,
+            "f_pulloff": p.f_pulloff,
+            "gait_cost": p.gait_cost,
+            "adhesion": p.adhesion,
+            "sampling": p.sampling,
+            "generations": p.generations,
+            "theta_samp": p.theta_samp,
+            "all": p.to_dict(),
+        },
+        "probes": [
+            {
+                "id": k + 1,
+                "axis": plan.probe_axes_world[k].tolist(),
+                "half_angle": float(plan.probe_half_angles[k]),
+                "length": float(plan.probe_lengths[k]),
+            }
+            for k in range(N_PROBES)
+        ],
+        "contacts": [
+            {"id": i + 1, "point": pt.tolist(), "normal": nm.tolist()}
+            for i, (pt, nm) in enumerate(zip(plan.contact_points, plan.contact_normals, strict=True))
+        ],
+        "start": {
+            "orientation": list(plan.start_orientation),
+            "position": list(plan.start_position),
+            "grasp": plan.start_grasp.to_list(),
+        },
+        "goal": {
+            "orientation": list(plan.goal_orientation),
+            "position": list(plan.goal_position),
+        },
+        "steps": [_step_to_dict(s) for s in plan.steps],
+        "cost": {
+            "rotation": plan.cost_rotation,
+            "gait": plan.cost_gait,
+            "total": plan.cost_total,
+        },
+        "stats": plan.stats,
+    }
+
+
+def plan_to_json(plan: Plan, indent: int | None = 1) -> str:
+    """Serialise to a ``probe-plan/1`` JSON string."""
+    return json.dumps(plan_to_dict(plan), indent=indent, allow_nan=False)
+
+
+def _grasp(value: Any, name: str) -> Grasp:
+    if not isinstance(value, list | tuple) or len(value) != N_PROBES:
+        raise InvalidRequestError(f"{name} must be a list of 4 contact ids, got {value!r}")
+    return Grasp(tuple(int(v) for v in value))
+
+
+def _step_from_dict(d: dict, index: int) -> Step:
+    where = f"steps[{index}]"
+    try:
+        kind = d["kind"]
+        if kind == "rotate":
+            return RotateStep(
+                grasp=_grasp(d["grasp"], f"{where}.grasp"),
+                axis_world=_vec3(d["axis"], f"{where}.axis"),
+                angle=float(d["angle"]),
+                orientation_before=_quat(d["orientation_before"], f"{where}.orientation_before"),
+                orientation_after=_quat(d["orientation_after"], f"{where}.orientation_after"),
+                position=_vec3(d.get("position", [0.0, 0.0, 0.0]), f"{where}.position"),
+            )
+        if kind == "gait":
+            forces = d.get("forces", [None] * N_PROBES)
+            if len(forces) != N_PROBES:
+                raise InvalidRequestError(f"{where}.forces must have 4 entries")
+            return GaitStep(
+                orientation=_quat(d["orientation"], f"{where}.orientation"),
+                grasp_before=_grasp(d["grasp_before"], f"{where}.grasp_before"),
+                grasp_after=_grasp(d["grasp_after"], f"{where}.grasp_after"),
+                forces=tuple(
+                    None if f is None else _vec3(f, f"{where}.forces[{k}]")
+                    for k, f in enumerate(forces)
+                ),
+                position=_vec3(d.get("position", [0.0, 0.0, 0.0]), f"{where}.position"),
+                gait_cost=float(d.get("cost", math.pi)),
+            )
+        if kind == "translate":
+            return TranslateStep(
+                grasp=_grasp(d.get("grasp", [0, 0, 0, 0]), f"{where}.grasp"),
+                orientation=_quat(d.get("orientation", [0, 0, 0, 1]), f"{where}.orientation"),
+                position_before=_vec3(d.get("position_before", [0, 0, 0]), f"{where}.position"),
+                delta=_vec3(d["delta"], f"{where}.delta"),
+            )
+    except KeyError as exc:
+        raise InvalidRequestError(f"{where} lacks the key {exc.args[0]!r}") from None
+    raise InvalidRequestError(f"{where}.kind must be rotate, gait or translate, got {kind!r}")
+
+
+def plan_from_dict(doc: dict) -> Plan:
+    """Parse a ``probe-plan/1`` document (as produced by :func:`plan_to_dict`)."""
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise InvalidRequestError(f"not a {FORMAT} document (format = {doc.get('format')!r})")
+    try:
+        params_doc = doc["params"]
+        params = PlannerParams.from_dict(params_doc["all"]) if "all" in params_doc else (
+            PlannerParams(
+                **{
+                    k: params_doc[k]
+                    for k in (
+                        "half_angle", "margin", "mu", "f_max", "f_pulloff", "gait_cost",
+                        "adhesion", "sampling", "generations", "theta_samp",
+                    )
+                }
+            )
+        )
+        probes = sorted(doc["probes"], key=lambda p: p["id"])
+        contacts = sorted(doc["contacts"], key=lambda c: c["id"])
+        if [c["id"] for c in contacts] != list(range(1, len(contacts) + 1)):
+            raise InvalidRequestError("contact ids must be 1..n_c")
+        return Plan(
+            object_name=str(doc["object"]["name"]),
+            mesh=str(doc["object"]["mesh"]),
+            center_mesh=_vec3(doc["object"]["center"], "object.center"),
+            params=params,
+            probe_axes_world=np.array([p["axis"] for p in probes], dtype=float),
+            probe_half_angles=np.array([p["half_angle"] for p in probes], dtype=float),
+            probe_lengths=np.array([p["length"] for p in probes], dtype=float),
+            contact_points=np.array([c["point"] for c in contacts], dtype=float).reshape(-1, 3),
+            contact_normals=np.array([c["normal"] for c in contacts], dtype=float).reshape(-1, 3),
+            start_orientation=_quat(doc["start"]["orientation"], "start.orientation"),
+            start_position=_vec3(doc["start"]["position"], "start.position"),
+            start_grasp=_grasp(doc["start"]["grasp"], "start.grasp"),
+            goal_orientation=_quat(doc["goal"]["orientation"], "goal.orientation"),
+            goal_position=_vec3(doc["goal"]["position"], "goal.position"),
+            steps=tuple(_step_from_dict(s, i) for i, s in enumerate(doc["steps"])),
+            stats=dict(doc.get("stats", {})),
+        )
+    except KeyError as exc:
+        raise InvalidRequestError(f"{FORMAT} document lacks the key {exc.args[0]!r}") from None
+    except ConfigError as exc:
+        raise InvalidRequestError(f"{FORMAT} document has bad params: {exc}") from None
+
+
+def plan_from_json(text: str) -> Plan:
+    """Parse a ``probe-plan/1`` JSON string."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InvalidRequestError(f"plan JSON is malformed: {exc}") from None
+    return plan_from_dict(doc)

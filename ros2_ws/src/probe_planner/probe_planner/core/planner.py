@@ -1,0 +1,472 @@
+"""The planner façade used by the CLI, the ROS node and the benchmarks.
+
+``Planner`` owns one object, one probe set and one parameter set: it samples the contacts,
+computes the stability tables, loads or builds the graph, and answers queries. A query
+joins the arbitrary start and goal orientations to the graph (design §2, paper Fig. 10):
+
+- the *start layer* holds every grasp eligible at the start orientation (or only the given
+  start grasp as a source), with the gait edges among them at that orientation;
+- each start-layer grasp may rotate into the ``connect_k`` nearest sampled orientations,
+  and each node at the ``connect_k`` orientations nearest the goal may rotate into the
+  goal, each such rotation checked exactly like a graph edge (accessibility in closed form
+  all along it, cones apart all along it);
+- a start-layer grasp may also rotate straight into the goal.
+
+The search is A* with the geodesic-angle heuristic (:mod:`probe_planner.core.search`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial.transform import Rotation
+
+from probe_planner.core import graph as graph_mod
+from probe_planner.core import stability
+from probe_planner.core.contacts import ContactSet, sample_contacts
+from probe_planner.core.errors import IneligibleGraspError, InvalidRequestError, NoPathError
+from probe_planner.core.mesh import ObjectModel
+from probe_planner.core.params import PlannerParams
+from probe_planner.core.plan import (
+    GaitStep,
+    Grasp,
+    Plan,
+    RotateStep,
+    TranslateStep,
+    _quat,
+    _vec3,
+)
+from probe_planner.core.probes import ProbeSet
+from probe_planner.core.search import QueryGraph, SearchResult, astar
+
+Progress = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+@dataclass(frozen=True)
+class PlanRequest:
+    """One planning query.
+
+    Attributes
+    ----------
+    start_orientation, goal_orientation : tuple of 4 float
+        Unit quaternions ``[x, y, z, w]``, object→world.
+    start_position, goal_position : tuple of 3 float
+        Object position c, world frame [µm].
+    start_grasp : tuple of 4 int or None
+        Contact id per probe (0 = idle) currently holding the object, or None to let the
+        planner choose.
+    time_limit : float or None
+        Search time limit [s].
+    """
+
+    start_orientation: tuple[float, float, float, float]
+    goal_orientation: tuple[float, float, float, float]
+    start_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    goal_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    start_grasp: tuple[int, int, int, int] | None = None
+    time_limit: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "start_orientation", _quat(self.start_orientation, "start"))
+        object.__setattr__(self, "goal_orientation", _quat(self.goal_orientation, "goal"))
+        object.__setattr__(self, "start_position", _vec3(self.start_position, "start position"))
+        object.__setattr__(self, "goal_position", _vec3(self.goal_position, "goal position"))
+        if self.start_grasp is not None:
+            object.__setattr__(self, "start_grasp", Grasp(tuple(self.start_grasp)).contacts)
+        if self.time_limit is not None and not (
+            math.isfinite(self.time_limit) and self.time_limit > 0
+        ):
+            raise InvalidRequestError(f"time_limit must be > 0 s, got {self.time_limit!r}")
+
+
+@dataclass(frozen=True)
+class _Query:
+    """A query graph plus what is needed to turn its path back into steps."""
+
+    graph: QueryGraph
+    node_quat: Callable[[int], np.ndarray]
+    node_grasp: np.ndarray  # catalogue row of every node of the query graph
+    node_orient_key: np.ndarray  # orientation id (sampled index, or M for the start)
+    target_cost: np.ndarray
+
+
+class Planner:
+    """Plans reorientations of one object with one probe set and one parameter set.
+
+    Parameters
+    ----------
+    obj : ObjectModel
+    probes : ProbeSet
+    params : PlannerParams
+    cache_dir : Path or None
+        Where graphs are cached (None: always build).
+    progress : callable(str)
+        Receives progress lines during long work.
+    connect_k : int
+        Number of nearest sampled orientations the start and the goal are joined to.
+    """
+
+    def __init__(
+        self,
+        obj: ObjectModel,
+        probes: ProbeSet,
+        params: PlannerParams | None = None,
+        *,
+        cache_dir: Path | None = None,
+        progress: Progress = _quiet,
+        connect_k: int = 12,
+        contacts: ContactSet | None = None,
+    ) -> None:
+        self.obj = obj
+        self.probes = probes
+        self.params = params or PlannerParams()
+        self.connect_k = int(connect_k)
+        t0 = time.perf_counter()
+        if contacts is None:
+            # The contact sampler's seed is a parameter, so the cached graph is reproducible.
+            rng = np.random.default_rng(self.params.contact_seed)
+            contacts = sample_contacts(obj, self.params.n_contacts, rng)
+        self.contacts = contacts
+        progress(f"{obj.name}: {contacts.n} contact points ({time.perf_counter() - t0:.2f} s)")
+        self.cell = graph_mod.make_cell_model(
+            contacts.points,
+            contacts.normals,
+            probes.axes_world,
+            probes.half_angles,
+            self.params,
+            torque_scale=float(obj.radius),
+            progress=progress,
+        )
+        self.graph = graph_mod.load_or_build_graph(
+            self.cell, obj.digest, cache_dir, progress=progress
+        )
+        self.oset = self.graph.orientations
+        self.catalogue = self.graph.catalogue
+        # Nodes are sorted by orientation: ranges give each orientation's grasps.
+        self._orient_start = np.searchsorted(
+            self.graph.node_orient, np.arange(self.oset.n_orientations + 1)
+        )
+
+    # ----------------------------------------------------------------------------------
+
+    def _grasps_at(self, o: int) -> np.ndarray:
+        lo, hi = self._orient_start[o], self._orient_start[o + 1]
+        return self.graph.node_grasp[lo:hi].astype(np.int64)
+
+    def eligible_at(self, quat: np.ndarray) -> np.ndarray:
+        """Catalogue rows of the grasps eligible at an orientation ``[x, y, z, w]``."""
+        R = Rotation.from_quat(quat).as_matrix()[None]
+        acc = graph_mod.accessible_contacts(self.cell, R)
+        free = graph_mod.cones_free_static(self.cell, R)
+        return np.flatnonzero(graph_mod.eligible_grasps(self.cell, self.catalogue, acc, free)[0])
+
+    def explain_grasp(self, grasp: tuple[int, ...], quat: np.ndarray) -> str:
+        """Why a grasp is not eligible at an orientation (empty string if it is)."""
+        g = Grasp(tuple(grasp))
+        n = self.cell.n_contacts
+        if len(g.active_probes) != 3:
+            return f"a grasp uses exactly three probes, {g.contacts} uses {len(g.active_probes)}"
+        bad = [c for c in g.contacts if c > n]
+        if bad:
+            return f"unknown contact id(s) {bad}: this object has contacts 1..{n}"
+        idx = np.array([g.contacts[k] - 1 for k in g.active_probes])
+        row = stability.triple_index(*np.sort(idx)[:, None])
+        if not self.cell.stability.is_fc[int(np.ravel(row)[0])]:
+            return f"contacts {sorted((idx + 1).tolist())} are not a force-closure grasp"
+        R = Rotation.from_quat(quat).as_matrix()[None]
+        acc = graph_mod.accessible_contacts(self.cell, R)[0]
+        for k in g.active_probes:
+            if not acc[k, g.contacts[k] - 1]:
+                return f"probe {k + 1} cannot access contact {g.contacts[k]} at this orientation"
+        free = graph_mod.cones_free_static(self.cell, R)[0]
+        act = g.active_probes
+        for u in range(3):
+            for v in range(u + 1, 3):
+                ka, kb = act[u], act[v]
+                if not free[graph_mod.PAIR_CODE[ka, kb], g.contacts[ka] - 1, g.contacts[kb] - 1]:
+                    return f"probes {ka + 1} and {kb + 1} collide at this orientation"
+        return ""
+
+    # ----------------------------------------------------------------------------------
+
+    def _rotations_between(self, R_from: np.ndarray, R_to: np.ndarray):
+        """World-frame axis and angle of ``R_to = rot(axis, angle) · R_from`` (batched)."""
+        rotvec = (Rotation.from_matrix(R_to) * Rotation.from_matrix(R_from).inv()).as_rotvec()
+        rotvec = np.atleast_2d(rotvec)
+        angle = np.linalg.norm(rotvec, axis=1)
+        axis = np.where(
+            angle[:, None] > 1e-15, rotvec / np.maximum(angle, 1e-300)[:, None], [0.0, 0.0, 1.0]
+        )
+        return axis, angle
+
+    def build_query(self, request: PlanRequest) -> _Query:
+        """The explicit query graph of a request (exposed for tests and benchmarks)."""
+        cell, cat, g = self.cell, self.catalogue, self.graph
+        q_s = np.asarray(request.start_orientation)
+        q_g = np.asarray(request.goal_orientation)
+        R_s = Rotation.from_quat(q_s).as_matrix()
+        R_g = Rotation.from_quat(q_g).as_matrix()
+        n_base = g.n_nodes
+        M = self.oset.n_orientations
+
+        # Start layer.
+        start_rows = self.eligible_at(q_s)
+        if request.start_grasp is not None:
+            row = int(cat.find(np.array([request.start_grasp]))[0])
+            why = self.explain_grasp(request.start_grasp, q_s)
+            if row < 0 or why:
+                raise IneligibleGraspError(
+                    f"start grasp {list(request.start_grasp)} is not eligible: "
+                    f"{why or 'not a grasp of the catalogue'}"
+                )
+            source_rows = np.array([row])
+        else:
+            source_rows = start_rows
+        if len(start_rows) == 0:
+            raise NoPathError("no grasp is eligible at the start orientation")
+        n_s = len(start_rows)
+        start_ids = n_base + np.arange(n_s)
+        free_s = graph_mod.cones_free_static(cell, R_s[None])
+        gs_src, gs_dst = graph_mod.gait_pairs(
+            cell, cat, np.zeros(n_s, dtype=np.int64), start_rows, free_s
+        )
+        src_parts = [start_ids[gs_src]]
+        dst_parts = [start_ids[gs_dst]]
+        cost_parts = [np.full(len(gs_src), self.params.gait_cost)]
+
+        # Start layer → nearest sampled orientations.
+        k = min(self.connect_k, M)
+        near_s, _ = _nearest(self.oset.quaternions, q_s, k)
+        axes, angles = self._rotations_between(
+            np.broadcast_to(R_s, (k, 3, 3)), self.oset.matrices[near_s]
+        )
+        e_list, g_list = [], []
+        for e, o in enumerate(near_s):
+            common = np.intersect1d(start_rows, self._grasps_at(int(o)), assume_unique=True)
+            e_list.append(np.full(len(common), e))
+            g_list.append(common)
+        e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
+        ok = graph_mod.rotation_feasible(
+            cell, cat, np.broadcast_to(R_s, (k, 3, 3)), axes, angles, e_arr, g_arr
+        )
+        e_arr, g_arr = e_arr[ok], g_arr[ok]
+        src_parts.append(start_ids[np.searchsorted(start_rows, g_arr)])
+        dst_parts.append(g.node_id(near_s[e_arr], g_arr))
+        cost_parts.append(angles[e_arr])
+
+        # Nearest sampled orientations → goal (targets with their terminal rotation).
+        near_g, _ = _nearest(self.oset.quaternions, q_g, k)
+        goal_rows = self.eligible_at(q_g)
+        axes_g, angles_g = self._rotations_between(
+            self.oset.matrices[near_g], np.broadcast_to(R_g, (k, 3, 3))
+        )
+        e_list, g_list = [], []
+        for e, o in enumerate(near_g):
+            common = np.intersect1d(self._grasps_at(int(o)), goal_rows, assume_unique=True)
+            e_list.append(np.full(len(common), e))
+            g_list.append(common)
+        e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
+        ok = graph_mod.rotation_feasible(
+            cell, cat, self.oset.matrices[near_g], axes_g, angles_g, e_arr, g_arr
+        )
+        targets = [g.node_id(near_g[e_arr[ok]], g_arr[ok])]
+        target_cost = [angles_g[e_arr[ok]]]
+
+        # Start layer → goal directly.
+        common = np.intersect1d(start_rows, goal_rows, assume_unique=True)
+        ax_sg, an_sg = self._rotations_between(R_s[None], R_g[None])
+        ok = graph_mod.rotation_feasible(
+            cell, cat, R_s[None], ax_sg, an_sg, np.zeros(len(common), dtype=np.int64), common
+        )
+        targets.append(start_ids[np.searchsorted(start_rows, common[ok])])
+        target_cost.append(np.full(int(ok.sum()), an_sg[0]))
+
+        # Augmented adjacency: base rows untouched, start-layer rows appended.
+        src = np.concatenate(src_parts).astype(np.int64)
+        dst = np.concatenate(dst_parts).astype(np.int64)
+        cost = np.concatenate(cost_parts)
+        order = np.lexsort((dst, src))
+        src, dst, cost = src[order], dst[order], cost[order]
+        base = g.adjacency
+        counts = np.bincount(src - n_base, minlength=n_s)
+        indptr = np.concatenate([base.indptr, base.indptr[-1] + np.cumsum(counts)])
+        n_total = n_base + n_s
+        adjacency = sp.csr_matrix(
+            (
+                np.concatenate([base.data, cost]),
+                np.concatenate([base.indices, dst.astype(base.indices.dtype)]),
+                indptr.astype(base.indptr.dtype),
+            ),
+            shape=(n_total, n_total),
+        )
+        edge_src = np.concatenate([g.edge_src, src.astype(g.edge_src.dtype)])
+        h_orient = _geodesic(self.oset.quaternions, q_g)
+        h = np.concatenate([h_orient[g.node_orient], np.full(n_s, _geodesic(q_s[None], q_g)[0])])
+        node_grasp = np.concatenate([g.node_grasp.astype(np.int64), start_rows])
+        node_orient_key = np.concatenate([g.node_orient.astype(np.int64), np.full(n_s, M)])
+        quats = self.oset.quaternions
+
+        def node_quat(node: int) -> np.ndarray:
+            return q_s if node >= n_base else quats[g.node_orient[node]]
+
+        qg = QueryGraph(
+            adjacency=adjacency,
+            edge_src=edge_src,
+            h=h,
+            sources=start_ids[np.searchsorted(start_rows, source_rows)],
+            targets=np.concatenate(targets).astype(np.int64),
+            target_cost=np.concatenate(target_cost),
+        )
+        return _Query(qg, node_quat, node_grasp, node_orient_key, qg.target_cost)
+
+    # ----------------------------------------------------------------------------------
+
+    def plan(self, request: PlanRequest) -> Plan:
+        """Optimal plan on the graph for a request.
+
+        Raises
+        ------
+        InvalidRequestError, IneligibleGraspError, NoPathError, PlanningTimeoutError
+        """
+        t0 = time.perf_counter()
+        query = self.build_query(request)
+        t_query = time.perf_counter() - t0
+        result = astar(query.graph, time_limit=request.time_limit)
+        steps = self._steps(request, query, result)
+        grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[
+            query.node_grasp[result.path[0]]]))
+        stats = {
+            "planning_time_s": time.perf_counter() - t0,
+            "query_build_time_s": t_query,
+            "search_time_s": result.time_s,
+            "nodes_expanded": result.nodes_expanded,
+            "search_passes": result.passes,
+            "search_cost": result.cost,
+            "graph": self.graph.stats.to_dict(),
+        }
+        plan = Plan(
+            object_name=self.obj.name,
+            mesh=str(self.obj.source),
+            center_mesh=tuple(float(v) for v in self.obj.center_mesh),
+            params=self.params,
+            probe_axes_world=self.probes.axes_world,
+            probe_half_angles=self.probes.half_angles,
+            probe_lengths=np.array([p.length for p in self.probes.probes]),
+            contact_points=self.contacts.points,
+            contact_normals=self.contacts.normals,
+            start_orientation=request.start_orientation,
+            start_position=request.start_position,
+            start_grasp=grasp0,
+            goal_orientation=request.goal_orientation,
+            goal_position=request.goal_position,
+            steps=tuple(steps),
+            stats=stats,
+        )
+        return plan
+
+    def _steps(self, request: PlanRequest, query: _Query, result: SearchResult) -> list:
+        cat = self.catalogue
+        pos = request.start_position
+        steps = []
+        path = list(result.path)
+        q_before = np.asarray(request.start_orientation)
+        for u, v in zip(path[:-1], path[1:], strict=True):
+            gu, gv = int(query.node_grasp[u]), int(query.node_grasp[v])
+            if query.node_orient_key[u] == query.node_orient_key[v]:
+                steps.append(self._gait_step(q_before, gu, gv, pos))
+            else:
+                q_after = query.node_quat(v)
+                steps.append(self._rotate_step(q_before, q_after, gu, pos))
+                q_before = np.asarray(steps[-1].orientation_after)
+        last = path[-1]
+        q_goal = np.asarray(request.goal_orientation)
+        if _geodesic(q_before[None], q_goal)[0] > 1e-12:
+            steps.append(self._rotate_step(q_before, q_goal, int(query.node_grasp[last]), pos))
+        if np.linalg.norm(np.subtract(request.goal_position, request.start_position)) > 0:
+            grasp = Grasp(tuple(int(c) for c in cat.contacts[int(query.node_grasp[last])]))
+            steps.append(
+                TranslateStep(
+                    grasp=grasp,
+                    orientation=tuple(float(x) for x in q_goal),
+                    position_before=pos,
+                    delta=tuple(
+                        float(b - a)
+                        for a, b in zip(request.start_position, request.goal_position, strict=True)
+                    ),
+                )
+            )
+        return steps
+
+    def _rotate_step(self, q_before, q_after, grasp_row: int, pos) -> RotateStep:
+        r_before = Rotation.from_quat(q_before)
+        rotvec = (Rotation.from_quat(q_after) * r_before.inv()).as_rotvec()
+        angle = float(np.linalg.norm(rotvec))
+        axis = rotvec / angle if angle > 0 else np.array([0.0, 0.0, 1.0])
+        # Chain the orientation through the step's own rotation so that
+        # orientation_after == rot(axis, angle) · orientation_before holds to round-off.
+        after = (Rotation.from_rotvec(axis * angle) * r_before).as_quat()
+        grasp = Grasp(tuple(int(c) for c in self.catalogue.contacts[grasp_row]))
+        return RotateStep(
+            grasp=grasp,
+            axis_world=tuple(float(x) for x in axis),
+            angle=angle,
+            orientation_before=tuple(float(x) for x in q_before),
+            orientation_after=tuple(float(x) for x in after),
+            position=pos,
+        )
+
+    def _gait_step(self, quat, row_before: int, row_after: int, pos) -> GaitStep:
+        cat = self.catalogue
+        before = Grasp(tuple(int(c) for c in cat.contacts[row_before]))
+        after = Grasp(tuple(int(c) for c in cat.contacts[row_after]))
+        (detach,) = set(before.active_probes) - set(after.active_probes)
+        c_detach = before.contacts[detach] - 1
+        active = after.active_probes
+        idx = np.array([after.contacts[k] - 1 for k in active])
+        rot = Rotation.from_quat(quat)
+        forces_obj = stability.pulloff_forces(
+            self.cell.points_object[idx],
+            self.cell.normals_object[idx],
+            self.cell.points_object[c_detach],
+            self.cell.normals_object[c_detach],
+            self.params.mu,
+            self.params.f_max,
+            self.params.f_pulloff,
+            self.params.pyramid_sides,
+            self.cell.torque_scale,
+        )
+        forces: list = [None] * 4
+        if forces_obj is not None:
+            world = rot.apply(np.asarray(forces_obj))
+            for j, k in enumerate(active):
+                forces[k] = tuple(float(x) for x in world[j])
+        return GaitStep(
+            orientation=tuple(float(x) for x in quat),
+            grasp_before=before,
+            grasp_after=after,
+            forces=tuple(forces),
+            position=pos,
+            gait_cost=self.params.gait_cost,
+        )
+
+
+def _geodesic(quats: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """Geodesic angle [rad] between each quaternion of ``quats`` (M, 4) and ``q`` (4,)."""
+    # scipy's magnitude uses atan2: accurate near 0, unlike 2·arccos|q·q'|.
+    return (Rotation.from_quat(np.atleast_2d(quats)).inv() * Rotation.from_quat(q)).magnitude()
+
+
+def _nearest(quats: np.ndarray, q: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    ang = _geodesic(quats, q)
+    idx = np.argsort(ang, kind="stable")[:k]
+    return idx, ang[idx]

@@ -1,0 +1,756 @@
+"""Octasampling / icosampling of the orientation space SO(3) (paper §4.2–4.3, eqs. 14–15).
+
+Generation n = 1..N uses as rotation axes the vertices of the octahedron (icosahedron)
+subdivided n − 1 times, and the configuration ``R_{i,n} = rot(u_i, n·θ_samp)``; the home
+orientation ``R_0 = I`` is sample 0. Adjacency (our reading of eq. 15 and Fig. 9, see
+``docs/sampling.md``):
+
+- ``R_0`` with every generation-1 configuration;
+- within generation n: configurations whose axes are joined by an edge of generation n's
+  mesh (the polyhedron subdivided n − 1 times);
+- between generations n and n + 1: configurations whose axes are equal, or joined by an
+  edge of generation (n + 1)'s mesh (the coarser vertices are a subset of the finer ones).
+
+At the paper defaults (N = 4, θ_samp = π/6) this gives 1620 (octa) and 4038 (ico) undirected
+edges, i.e. the paper's 3240 and 8076 elementary rotations, and 129 / 321 rotation-axis lines.
+
+Quaternions are ``[x, y, z, w]`` (SciPy order); rotation matrices map object-frame vectors to
+the world frame; every rotation axis here is a world-frame unit vector; angles in radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial.transform import Rotation
+
+from probe_planner.core.errors import ConfigError, InvalidRequestError
+
+__all__ = [
+    "SAMPLING_KINDS",
+    "OrientationSet",
+    "covering_radius",
+    "expected_edge_count",
+    "geodesic_angle",
+    "geodesic_sphere",
+    "nearest_neighbour_angles",
+    "nearest_orientations",
+    "orientation_graph_connected",
+    "random_euler_quaternions",
+    "sample_orientations",
+    "sampling_quality_table",
+    "sampling_spread",
+]
+
+SAMPLING_KINDS = ("octa", "ico")
+
+#: Largest subdivision level accepted by :func:`geodesic_sphere` (octa: 4·4^10 + 2 ≈ 4.2 M
+#: vertices); beyond this the arrays no longer fit comfortably in memory.
+MAX_SPHERE_LEVEL = 10
+#: Largest number of generations accepted by :func:`sample_orientations` (as ``PlannerParams``).
+MAX_GENERATIONS = 8
+#: Tolerance on quaternion norms at the API boundary.
+_UNIT_TOL = 1e-6
+#: Chunk of probe rotations per dense nearest-neighbour product (bounded memory).
+_CHUNK = 8192
+
+
+# --------------------------------------------------------------------------- geodesic spheres
+
+
+def _base_polyhedron(kind: str) -> tuple[np.ndarray, np.ndarray]:
+    """Unit vertices (V, 3) and outward-oriented faces (F, 3) of the octa- or icosahedron."""
+    if kind == "octa":
+        vertices = np.array(
+            [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float
+        )
+    else:
+        g = (1.0 + math.sqrt(5.0)) / 2.0
+        vertices = np.array(
+            [
+                [-1, g, 0], [1, g, 0], [-1, -g, 0], [1, -g, 0],
+                [0, -1, g], [0, 1, g], [0, -1, -g], [0, 1, -g],
+                [g, 0, -1], [g, 0, 1], [-g, 0, -1], [-g, 0, 1],
+            ],
+            dtype=float,
+        )  # fmt: skip
+        vertices /= np.linalg.norm(vertices, axis=1, keepdims=True)
+    # Faces are the triangles of the edge graph (true for both solids): deriving them avoids a
+    # hand-typed face table, and orienting them by the sign of det makes them all outward.
+    n = len(vertices)
+    d2 = np.sum((vertices[:, None, :] - vertices[None, :, :]) ** 2, axis=-1)
+    edge_d2 = d2[d2 > 1e-9].min()
+    adjacent = np.abs(d2 - edge_d2) < 1e-9
+    i, j, k = np.array(
+        [(a, b, c) for a in range(n) for b in range(a + 1, n) for c in range(b + 1, n)]
+    ).T  # at most C(12, 3) = 220 triples
+    tri = adjacent[i, j] & adjacent[j, k] & adjacent[i, k]
+    faces = np.stack([i[tri], j[tri], k[tri]], axis=1)
+    det = np.einsum(
+        "ij,ij->i", vertices[faces[:, 0]], np.cross(vertices[faces[:, 1]], vertices[faces[:, 2]])
+    )
+    faces[det < 0] = faces[det < 0][:, [0, 2, 1]]
+    return vertices, faces
+
+
+def _unique_edges(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """Sorted unique undirected edges (E, 2), i < j, of faces (F, 3), and each face side's index.
+
+    Returns
+    -------
+    edges : ndarray, shape (E, 2), int64
+        Lexicographically sorted, ``edges[:, 0] < edges[:, 1]``.
+    side_edge : ndarray, shape (F, 3), int64
+        Index into ``edges`` of the face sides (0→1, 1→2, 2→0).
+    """
+    sides = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)
+    sides = np.sort(sides.reshape(-1, 2), axis=1)
+    # One int64 key per edge: 1-D unique is much faster than unique(axis=0).
+    keys = sides[:, 0].astype(np.int64) * n_vertices + sides[:, 1]
+    uniq, inverse = np.unique(keys, return_inverse=True)
+    edges = np.stack([uniq // n_vertices, uniq % n_vertices], axis=1)
+    return edges, inverse.reshape(-1, 3)
+
+
+def _subdivide(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split every edge at its midpoint (projected to the unit sphere), each face into four.
+
+    The old vertices keep their indices; the midpoints follow in sorted-edge order, so the
+    coarse vertex set is a prefix of the fine one.
+    """
+    n = len(vertices)
+    edges, side_edge = _unique_edges(faces, n)
+    mid = vertices[edges[:, 0]] + vertices[edges[:, 1]]
+    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
+    new_vertices = np.concatenate([vertices, mid], axis=0)
+    m01, m12, m20 = (n + side_edge).T
+    a, b, c = faces.T
+    # Each child keeps its parent's (outward) winding.
+    new_faces = np.concatenate(
+        [
+            np.stack([a, m01, m20], axis=1),
+            np.stack([m01, b, m12], axis=1),
+            np.stack([m20, m12, c], axis=1),
+            np.stack([m01, m12, m20], axis=1),
+        ],
+        axis=0,
+    )
+    return new_vertices, new_faces
+
+
+def _check_kind(kind: object) -> str:
+    if kind not in SAMPLING_KINDS:
+        raise ConfigError(f"sampling kind must be one of {SAMPLING_KINDS}, got {kind!r}")
+    return str(kind)
+
+
+def _check_int(name: str, value: object, low: int, high: int) -> int:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | np.integer)
+        or not (low <= value <= high)
+    ):
+        raise ConfigError(f"{name} must be an integer in {low}..{high}, got {value!r}")
+    return int(value)
+
+
+def _sphere_chain(kind: str, max_level: int) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Meshes (vertices, edges, faces) of levels 0..max_level, each refining the previous."""
+    vertices, faces = _base_polyhedron(kind)
+    chain = []
+    for level in range(max_level + 1):
+        if level > 0:
+            vertices, faces = _subdivide(vertices, faces)
+        edges, _ = _unique_edges(faces, len(vertices))
+        chain.append((vertices, edges, faces))
+    return chain
+
+
+def geodesic_sphere(kind: str, level: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Geodesic sphere: the octahedron or icosahedron subdivided ``level`` times.
+
+    Every subdivision splits each edge at its midpoint, projects the midpoint to the unit
+    sphere and splits each triangle into four. The vertex order is exact and deterministic:
+    the vertices of level L − 1 are the first ones of level L (same indices), followed by
+    the midpoints in lexicographic order of their parent edge (i, j), i < j.
+
+    Parameters
+    ----------
+    kind : {"octa", "ico"}
+        Starting polyhedron.
+    level : int
+        Number of subdivisions, 0..10.
+
+    Returns
+    -------
+    vertices : ndarray, shape (V, 3)
+        Unit vectors; V = 4·4^L + 2 (octa) or 10·4^L + 2 (ico).
+    edges : ndarray, shape (E, 2), int64
+        Undirected edges, ``i < j``, lexicographically sorted; E = 3(V − 2).
+    faces : ndarray, shape (F, 3), int64
+        Triangles wound counter-clockwise seen from outside; F = 2(V − 2).
+
+    Raises
+    ------
+    ConfigError
+        Unknown ``kind`` or ``level`` outside 0..10.
+    """
+    kind = _check_kind(kind)
+    level = _check_int("level", level, 0, MAX_SPHERE_LEVEL)
+    return _sphere_chain(kind, level)[-1]
+
+
+# --------------------------------------------------------------------------- orientation set
+
+
+@dataclass(frozen=True, eq=False)
+class OrientationSet:
+    """Sampled orientations and their adjacency (the orientation layer of the graph).
+
+    Sample 0 is the home orientation ``R_0 = I``; then generation 1, 2, ..., N in the vertex
+    order of :func:`geodesic_sphere` at levels 0, 1, ..., N − 1.
+
+    Attributes
+    ----------
+    kind : str
+        ``"octa"`` or ``"ico"``.
+    generations : int
+        Number of generations N.
+    theta_samp : float
+        Rotation-angle step between generations θ_samp [rad].
+    rotations : scipy.spatial.transform.Rotation, shape (M,)
+        The orientations (object→world); index 0 is home.
+    quaternions : ndarray, shape (M, 4)
+        Same, ``[x, y, z, w]``, with w ≥ 0.
+    matrices : ndarray, shape (M, 3, 3)
+        Same, object→world.
+    generation : ndarray, shape (M,), int64
+        Generation n of each sample (0 for home).
+    axis : ndarray, shape (M, 3)
+        Generating axis ``u_i`` (world frame, unit; zero for home): sample = rot(u_i, n·θ_samp).
+    axis_index : ndarray, shape (M,), int64
+        Index of the generating axis among the vertices of the finest mesh
+        ``geodesic_sphere(kind, N - 1)`` (−1 for home).
+    edges : ndarray, shape (P, 2), int64
+        Undirected adjacency, ``i < j``, lexicographically sorted.
+    edge_axis_world : ndarray, shape (P, 3)
+        Unit world-frame axis of the single rotation joining each edge's ends.
+    edge_angle : ndarray, shape (P,)
+        Its angle [rad], in (0, π]: ``R_j = rot(edge_axis_world, edge_angle) · R_i``.
+    """
+
+    kind: str
+    generations: int
+    theta_samp: float
+    rotations: Rotation
+    quaternions: np.ndarray
+    matrices: np.ndarray
+    generation: np.ndarray
+    axis: np.ndarray
+    axis_index: np.ndarray
+    edges: np.ndarray
+    edge_axis_world: np.ndarray
+    edge_angle: np.ndarray
+
+    @property
+    def n_orientations(self) -> int:
+        """Number of sampled orientations M (home included)."""
+        return len(self.quaternions)
+
+    @property
+    def n_elementary_rotations(self) -> int:
+        """Directed elementary rotations 2P (each edge can be travelled both ways)."""
+        return 2 * len(self.edges)
+
+    @property
+    def max_sampled_angle(self) -> float:
+        """N·θ_samp [rad]: the samples fill the ball of rotations of angle ≤ this."""
+        return self.generations * self.theta_samp
+
+    @cached_property
+    def n_axis_lines(self) -> int:
+        """Distinct lines (±u identified) among the generating axes."""
+        axes = self.axis[self.generation > 0]
+        # Symmetric rounding (rint(-x) == -rint(x)) makes u and -u quantise to exact negatives,
+        # so a sign fixed by the first non-zero component identifies the line robustly.
+        q = np.rint(axes * 1e8).astype(np.int64)
+        first = np.argmax(q != 0, axis=1)
+        sign = np.sign(q[np.arange(len(q)), first])
+        return len(np.unique(q * sign[:, None], axis=0))
+
+    def adjacency_lists(self) -> list[np.ndarray]:
+        """Neighbour indices of every sample (list of M int arrays, sorted)."""
+        both = np.concatenate([self.edges, self.edges[:, ::-1]], axis=0)
+        both = both[np.lexsort((both[:, 1], both[:, 0]))]
+        splits = np.searchsorted(both[:, 0], np.arange(1, self.n_orientations))
+        return np.split(both[:, 1], splits)
+
+
+def _readonly(*arrays: np.ndarray) -> None:
+    for a in arrays:
+        a.flags.writeable = False
+
+
+def sample_orientations(kind: str, generations: int, theta_samp: float) -> OrientationSet:
+    """Octasampling / icosampling of SO(3) with its adjacency (paper eqs. 14–15, Fig. 9).
+
+    Parameters
+    ----------
+    kind : {"octa", "ico"}
+        Starting polyhedron of the axis meshes.
+    generations : int
+        Number of generations N, 1..8.
+    theta_samp : float
+        Rotation-angle step θ_samp [rad], > 0, with N·θ_samp < π (at or beyond π the
+        shells fold back onto themselves: rot(u, π) = rot(−u, π) duplicates samples).
+
+    Returns
+    -------
+    OrientationSet
+        M = 1 + Σ_{L<N} V_L samples, with the adjacency described in the module docstring.
+
+    Raises
+    ------
+    ConfigError
+        Unknown kind, generations outside 1..8, θ_samp not finite and > 0, or N·θ_samp ≥ π.
+    """
+    kind = _check_kind(kind)
+    n_gen = _check_int("generations", generations, 1, MAX_GENERATIONS)
+    try:
+        theta = float(theta_samp)
+    except (TypeError, ValueError):
+        raise ConfigError(f"theta_samp must be a number [rad], got {theta_samp!r}") from None
+    if not (math.isfinite(theta) and theta > 0):
+        raise ConfigError(f"theta_samp must be finite and > 0 [rad], got {theta_samp!r}")
+    if n_gen * theta >= math.pi:
+        raise ConfigError(
+            f"generations·theta_samp must be < π so shells do not fold back, got "
+            f"{n_gen}·{theta!r} = {n_gen * theta!r} rad"
+        )
+
+    chain = _sphere_chain(kind, n_gen - 1)
+    n_verts = np.array([len(v) for v, _, _ in chain])
+    # offset[n] = index of the first sample of generation n (n = 1..N); home is index 0.
+    offset = np.concatenate([[0, 1], 1 + np.cumsum(n_verts)])
+    m = int(offset[-1])
+    finest = chain[-1][0]
+
+    generation = np.zeros(m, dtype=np.int64)
+    axis_index = np.full(m, -1, dtype=np.int64)
+    for n in range(1, n_gen + 1):
+        generation[offset[n] : offset[n + 1]] = n
+        axis_index[offset[n] : offset[n + 1]] = np.arange(n_verts[n - 1])
+    axis = np.zeros((m, 3))
+    axis[1:] = finest[axis_index[1:]]
+    rotvec = axis * (generation * theta)[:, None]
+    rotations = Rotation.from_rotvec(rotvec)
+
+    pieces = [
+        np.stack([np.zeros(n_verts[0], dtype=np.int64), offset[1] + np.arange(n_verts[0])], 1)
+    ]
+    for n in range(1, n_gen + 1):
+        pieces.append(offset[n] + chain[n - 1][1])  # within generation n: mesh n−1 edges
+        if n < n_gen:
+            coarse = n_verts[n - 1]
+            same = np.arange(coarse)
+            pieces.append(np.stack([offset[n] + same, offset[n + 1] + same], axis=1))
+            fine_edges = chain[n][1]  # generation n+1's mesh
+            for a, b in ((0, 1), (1, 0)):
+                sel = fine_edges[:, a] < coarse
+                pieces.append(
+                    np.stack(
+                        [offset[n] + fine_edges[sel, a], offset[n + 1] + fine_edges[sel, b]], 1
+                    )
+                )
+    edges = np.sort(np.concatenate(pieces, axis=0), axis=1)
+    edges = np.unique(edges, axis=0)
+
+    relative = rotations[edges[:, 1]] * rotations[edges[:, 0]].inv()
+    edge_rotvec = relative.as_rotvec()
+    edge_angle = np.linalg.norm(edge_rotvec, axis=1)
+    edge_axis_world = edge_rotvec / edge_angle[:, None]
+
+    quaternions = rotations.as_quat(canonical=True)
+    matrices = rotations.as_matrix()
+    _readonly(
+        quaternions, matrices, generation, axis, axis_index, edges, edge_axis_world, edge_angle
+    )
+    return OrientationSet(
+        kind=kind,
+        generations=n_gen,
+        theta_samp=theta,
+        rotations=rotations,
+        quaternions=quaternions,
+        matrices=matrices,
+        generation=generation,
+        axis=axis,
+        axis_index=axis_index,
+        edges=edges,
+        edge_axis_world=edge_axis_world,
+        edge_angle=edge_angle,
+    )
+
+
+def expected_edge_count(kind: str, generations: int) -> int:
+    """Closed-form number P of undirected edges of :func:`sample_orientations`.
+
+    With V_L = a·4^L + 2 and E_L = 3a·4^L (a = 4 octa, 10 ico):
+    P = V_0 + Σ_{L=0}^{N−1} E_L + Σ_{L=0}^{N−2} (V_L + 2E_L)
+      = (a + 2) + a(4^N − 1) + 7a(4^{N−1} − 1)/3 + 2(N − 1),
+    because a level-L mesh's edges split into 2E_L half-edges (each with exactly one coarse
+    end) and 3F_L interior edges (no coarse end) at level L + 1.
+    """
+    kind = _check_kind(kind)
+    n = _check_int("generations", generations, 1, MAX_GENERATIONS)
+    a = 4 if kind == "octa" else 10
+    return (a + 2) + a * (4**n - 1) + 7 * a * (4 ** (n - 1) - 1) // 3 + 2 * (n - 1)
+
+
+def orientation_graph_connected(oset: OrientationSet) -> bool:
+    """Whether the adjacency graph of ``oset`` is a single connected component."""
+    m = oset.n_orientations
+    e = oset.edges
+    adj = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(m, m))
+    n_comp, _ = connected_components(adj, directed=False)
+    return n_comp == 1
+
+
+# --------------------------------------------------------------------------- distances
+
+
+def _as_quaternions(q: object, name: str) -> np.ndarray:
+    """Float64 array (..., 4) of unit quaternions, renormalised; InvalidRequestError otherwise."""
+    try:
+        arr = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidRequestError(f"{name} must be an array of quaternions, got {q!r}") from None
+    if arr.ndim == 0 or arr.shape[-1] != 4:
+        raise InvalidRequestError(f"{name} must have shape (..., 4) [x, y, z, w], got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise InvalidRequestError(f"{name} contains NaN or inf")
+    norm = np.linalg.norm(arr, axis=-1, keepdims=True)
+    bad = np.abs(norm[..., 0] - 1.0) > _UNIT_TOL
+    if np.any(bad):
+        worst = float(norm[..., 0][bad].flat[0])
+        raise InvalidRequestError(f"{name} must hold unit quaternions, found norm {worst!r}")
+    return arr / norm
+
+
+def _angle_unit(qa: np.ndarray, qb: np.ndarray) -> np.ndarray:
+    """Rotation angle between unit quaternions, accurate near 0 and near π."""
+    dot = np.sum(qa * qb, axis=-1, keepdims=True)
+    qb = np.where(dot < 0, -qb, qb)
+    # For unit a, b at angle α in R⁴: |a−b| = 2 sin(α/2), |a+b| = 2 cos(α/2); rotation
+    # angle = 2α. atan2 keeps full precision where arccos(dot) would lose half the digits.
+    return 4.0 * np.arctan2(np.linalg.norm(qa - qb, axis=-1), np.linalg.norm(qa + qb, axis=-1))
+
+
+def geodesic_angle(q_a: object, q_b: object) -> np.ndarray:
+    """Angle of the rotation taking orientation a to orientation b [rad], in [0, π].
+
+    Parameters
+    ----------
+    q_a, q_b : array_like, shape (..., 4)
+        Unit quaternions ``[x, y, z, w]`` (broadcast against each other); q and −q are the
+        same orientation.
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``|rot(q_b) · rot(q_a)⁻¹|`` = ``(Rotation(q_a).inv() * Rotation(q_b)).magnitude()``.
+
+    Raises
+    ------
+    InvalidRequestError
+        Not shape (..., 4), non-finite, or a norm further than 1e-6 from 1.
+    """
+    qa = _as_quaternions(q_a, "q_a")
+    qb = _as_quaternions(q_b, "q_b")
+    return _angle_unit(qa, qb)
+
+
+def _samples_quaternions(samples: OrientationSet | np.ndarray) -> np.ndarray:
+    if isinstance(samples, OrientationSet):
+        return np.asarray(samples.quaternions, dtype=float)
+    q = _as_quaternions(samples, "samples")
+    if q.ndim != 2 or len(q) == 0:
+        raise InvalidRequestError(f"samples must have shape (M, 4) with M ≥ 1, got {q.shape}")
+    return q
+
+
+def nearest_orientations(
+    q: object, oset: OrientationSet | np.ndarray, k: int = 1
+) -> tuple[np.ndarray, np.ndarray]:
+    """The k samples nearest to one orientation, by geodesic angle.
+
+    Parameters
+    ----------
+    q : array_like, shape (4,)
+        Unit quaternion ``[x, y, z, w]``.
+    oset : OrientationSet or ndarray, shape (M, 4)
+        The samples.
+    k : int
+        How many, 1..M.
+
+    Returns
+    -------
+    indices : ndarray, shape (k,), int64
+        Sample indices, nearest first (ties by index).
+    angles : ndarray, shape (k,)
+        Their geodesic angles [rad], non-decreasing.
+    """
+    qq = _as_quaternions(q, "q")
+    if qq.shape != (4,):
+        raise InvalidRequestError(f"q must have shape (4,), got {qq.shape}")
+    samples = _samples_quaternions(oset)
+    m = len(samples)
+    if isinstance(k, bool) or not isinstance(k, int | np.integer) or not 1 <= k <= m:
+        raise InvalidRequestError(f"k must be an integer in 1..{m}, got {k!r}")
+    angles = _angle_unit(qq[None, :], samples)
+    order = np.lexsort((np.arange(m), angles))[:k]
+    return order.astype(np.int64), angles[order]
+
+
+def _nearest_dot(probes: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """max_i |probe·q_i| per probe (chunked); the nearest sample's angle is 2·arccos of it."""
+    out = np.empty(len(probes))
+    for start in range(0, len(probes), _CHUNK):
+        block = probes[start : start + _CHUNK]
+        out[start : start + len(block)] = np.abs(block @ samples.T).max(axis=1)
+    return out
+
+
+def _dot_to_angle(dot: np.ndarray) -> np.ndarray:
+    return 2.0 * np.arccos(np.clip(dot, -1.0, 1.0))
+
+
+def _random_in_ball(n: int, rng: np.random.Generator, max_angle: float | None) -> np.ndarray:
+    """n Haar-uniform unit quaternions, restricted (by rejection) to angle ≤ max_angle."""
+    if max_angle is None or max_angle >= math.pi:
+        return Rotation.random(n, rng=rng).as_quat()
+    # Haar measure of the ball: (ω − sin ω)/π; draw enough that one round usually suffices.
+    accept = (max_angle - math.sin(max_angle)) / math.pi
+    chunks, have = [], 0
+    while have < n:
+        draw = int(min(max(1.2 * (n - have) / accept + 64, 64), 5_000_000))
+        q = Rotation.random(draw, rng=rng).as_quat()
+        q = q[2.0 * np.arccos(np.clip(np.abs(q[:, 3]), 0.0, 1.0)) <= max_angle]
+        chunks.append(q)
+        have += len(q)
+    return np.concatenate(chunks)[:n]
+
+
+def covering_radius(
+    oset: OrientationSet | np.ndarray,
+    rng: np.random.Generator,
+    n_probe: int = 200_000,
+    *,
+    max_angle: float | None = None,
+    n_refine: int = 128,
+    refine_iters: int = 80,
+) -> float:
+    """Covering radius of the samples: the largest angle from an orientation to its nearest sample.
+
+    ``max over R ∈ B of min_i angle(R, R_i)`` with B = SO(3), or the ball B of rotations of
+    angle ≤ ``max_angle`` (pass ``oset.max_sampled_angle`` for the region the sampling is
+    meant to cover). Estimated from below: ``n_probe`` Haar-uniform random orientations in B
+    (``Rotation.random`` with ``rng``, rejection for the ball), then the ``n_refine`` worst
+    ones are hill-climbed (random perturbations with adaptive step, kept inside B) towards
+    the local maximum of the distance, i.e. a vertex of the Voronoi diagram of the samples.
+    Any probe's distance is an attained value, so the result never exceeds the truth. With
+    the defaults it is within 1e-8 rad of the known 62.80° of the octahedral group, and
+    independent seeds agree to ~1e-8 rad on the paper-default octa/ico sets (~1 s each);
+    a deeper, unvisited hole is possible in principle (see ``docs/sampling.md``).
+
+    Parameters
+    ----------
+    oset : OrientationSet or ndarray, shape (M, 4)
+        The samples (unit quaternions ``[x, y, z, w]`` if an array).
+    rng : numpy.random.Generator
+        Source of randomness (required).
+    n_probe : int
+        Number of random probes (≥ 1).
+    max_angle : float or None
+        Radius of the ball B [rad], in (0, π]; None for the whole SO(3).
+    n_refine : int
+        Number of worst probes refined (≥ 0).
+    refine_iters : int
+        Hill-climbing iterations per refined probe (≥ 0).
+
+    Returns
+    -------
+    float
+        Covering radius estimate [rad] (a lower bound of the true value).
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise InvalidRequestError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    for name, value, low in (("n_probe", n_probe, 1), ("n_refine", n_refine, 0),
+                             ("refine_iters", refine_iters, 0)):  # fmt: skip
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise InvalidRequestError(f"{name} must be an integer ≥ {low}, got {value!r}")
+    if max_angle is not None:
+        max_angle = float(max_angle)
+        if not (math.isfinite(max_angle) and 0 < max_angle <= math.pi):
+            raise InvalidRequestError(f"max_angle must be in (0, π] [rad], got {max_angle!r}")
+    samples = _samples_quaternions(oset)
+
+    probes = _random_in_ball(int(n_probe), rng, max_angle)
+    dot = _nearest_dot(probes, samples)
+    best = float(_dot_to_angle(dot.min()))
+    if n_refine == 0 or refine_iters == 0:
+        return best
+
+    k = min(int(n_refine), len(probes))
+    worst = np.argpartition(dot, k - 1)[:k]
+    q, d = probes[worst], dot[worst]  # d: nearest |dot|, smaller is farther
+    step = np.full(k, 0.05)  # [rad], adapted per probe
+    n_cand = 24
+    for _ in range(int(refine_iters)):
+        rv = rng.normal(size=(k, n_cand, 3)) * (step / math.sqrt(3.0))[:, None, None]
+        cand = (
+            Rotation.from_rotvec(rv.reshape(-1, 3)) * Rotation.from_quat(np.repeat(q, n_cand, 0))
+        ).as_quat()
+        cd = _nearest_dot(cand, samples)
+        if max_angle is not None:
+            outside = 2.0 * np.arccos(np.clip(np.abs(cand[:, 3]), 0.0, 1.0)) > max_angle
+            cd[outside] = np.inf
+        cd = cd.reshape(k, n_cand)
+        j = np.argmin(cd, axis=1)
+        cmin = cd[np.arange(k), j]
+        improved = cmin < d
+        q = np.where(improved[:, None], cand.reshape(k, n_cand, 4)[np.arange(k), j], q)
+        d = np.where(improved, cmin, d)
+        step = np.where(improved, np.minimum(step * 1.5, 0.2), step * 0.6)
+        if np.all(step < 1e-9):
+            break
+    return max(best, float(_dot_to_angle(d.min())))
+
+
+def nearest_neighbour_angles(quaternions: object) -> np.ndarray:
+    """Angle from each sample to its nearest other sample [rad].
+
+    Parameters
+    ----------
+    quaternions : array_like, shape (M, 4)
+        Unit quaternions ``[x, y, z, w]``, M ≥ 2.
+
+    Returns
+    -------
+    ndarray, shape (M,)
+        ``min_{j ≠ i} angle(q_i, q_j)``.
+    """
+    q = _samples_quaternions(quaternions)
+    m = len(q)
+    if m < 2:
+        raise InvalidRequestError(f"need at least 2 samples, got {m}")
+    nearest = np.empty(m, dtype=np.int64)
+    for start in range(0, m, _CHUNK):
+        block = np.abs(q[start : start + _CHUNK] @ q.T)
+        rows = np.arange(len(block))
+        block[rows, start + rows] = -np.inf  # exclude self
+        nearest[start : start + len(block)] = np.argmax(block, axis=1)
+    return _angle_unit(q, q[nearest])
+
+
+def sampling_spread(quaternions: object) -> dict:
+    """Spread statistics of the nearest-neighbour angles of a sample set.
+
+    Parameters
+    ----------
+    quaternions : array_like, shape (M, 4)
+        Unit quaternions ``[x, y, z, w]``.
+
+    Returns
+    -------
+    dict
+        ``n_samples``; ``nn_mean``, ``nn_std``, ``nn_min``, ``nn_max`` [rad] of the
+        nearest-neighbour angles; ``nn_cv`` = std/mean (dimensionless).
+    """
+    nn = nearest_neighbour_angles(quaternions)
+    mean = float(nn.mean())
+    std = float(nn.std())
+    return {
+        "n_samples": len(nn),
+        "nn_mean": mean,
+        "nn_std": std,
+        "nn_cv": std / mean if mean > 0 else math.inf,
+        "nn_min": float(nn.min()),
+        "nn_max": float(nn.max()),
+    }
+
+
+def random_euler_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
+    """n orientations with ZYZ Euler angles uniform in [0, 2π) × [0, π] × [0, 2π) (not Haar).
+
+    Returns
+    -------
+    ndarray, shape (n, 4)
+        Unit quaternions ``[x, y, z, w]``.
+    """
+    angles = np.stack(
+        [
+            rng.uniform(0, 2 * math.pi, n),
+            rng.uniform(0, math.pi, n),
+            rng.uniform(0, 2 * math.pi, n),
+        ],
+        axis=1,
+    )
+    return Rotation.from_euler("ZYZ", angles).as_quat()
+
+
+def sampling_quality_table(
+    rng: np.random.Generator, generations: int = 4, theta_samp: float = math.pi / 6
+) -> list[dict]:
+    """Homogeneity of octa/ico sampling vs random sampling (paper §5.1).
+
+    Rows: ``octa``, ``ico`` (geodesic samplings) and, at each of their sample counts M,
+    ``random-euler`` (uniform ZYZ Euler angles) and ``random-quaternion`` (Haar,
+    ``Rotation.random``). Each row is :func:`sampling_spread` plus ``sampler``; geodesic rows
+    also carry ``edge_mean``, ``edge_std``, ``edge_cv`` of the elementary-rotation angles
+    [rad] and ``n_elementary_rotations``.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        Source of randomness for the random baselines (required).
+    generations : int
+        N of the geodesic samplings.
+    theta_samp : float
+        θ_samp [rad] of the geodesic samplings.
+
+    Returns
+    -------
+    list of dict
+    """
+    if not isinstance(rng, np.random.Generator):
+        raise InvalidRequestError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+    rows = []
+    counts = []
+    for kind in SAMPLING_KINDS:
+        oset = sample_orientations(kind, generations, theta_samp)
+        row = {"sampler": kind, **sampling_spread(oset.quaternions)}
+        ea = oset.edge_angle
+        row.update(
+            edge_mean=float(ea.mean()),
+            edge_std=float(ea.std()),
+            edge_cv=float(ea.std() / ea.mean()),
+            n_elementary_rotations=oset.n_elementary_rotations,
+        )
+        rows.append(row)
+        counts.append(oset.n_orientations)
+    for m in counts:
+        rows.append(
+            {"sampler": "random-euler", **sampling_spread(random_euler_quaternions(m, rng))}
+        )
+        rows.append(
+            {
+                "sampler": "random-quaternion",
+                **sampling_spread(Rotation.random(m, rng=rng).as_quat()),
+            }
+        )
+    return rows

@@ -1,0 +1,118 @@
+"""A* (reduced-cost Dijkstra with a limit) against plain Dijkstra and networkx."""
+
+import networkx as nx
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from probe_planner.core.errors import NoPathError
+from probe_planner.core.search import QueryGraph, astar, dijkstra_reference
+
+
+def _random_query(rng: np.random.Generator, n: int = 400, degree: int = 6) -> QueryGraph:
+    """Nodes in the plane; edge cost ≥ Euclidean length, so h = distance to goal is consistent."""
+    xy = rng.uniform(0, 10, size=(n, 2))
+    sources = rng.choice(n, size=3, replace=False)
+    xy[sources] = xy[sources[0]]  # like the planner's start layer: one orientation, one h
+    goal = rng.uniform(0, 10, size=2)
+    src = np.repeat(np.arange(n), degree)
+    dst = rng.integers(0, n, size=n * degree)
+    keep = src != dst
+    src, dst = src[keep], dst[keep]
+    length = np.linalg.norm(xy[src] - xy[dst], axis=1)
+    # Some zero-slack edges (cost == length: reduced cost exactly 0) and some detours.
+    cost = length * np.where(rng.random(len(src)) < 0.3, 1.0, rng.uniform(1.0, 2.0, len(src)))
+    a = sp.coo_matrix((cost, (src, dst)), shape=(n, n)).tocsr()
+    a.sum_duplicates()
+    h = np.linalg.norm(xy - goal, axis=1)
+    targets = rng.choice(n, size=5, replace=False)
+    target_cost = h[targets] * rng.uniform(1.0, 1.5, size=5)
+    rows = np.repeat(np.arange(n), np.diff(a.indptr))
+    return QueryGraph(
+        adjacency=a,
+        edge_src=rows,
+        h=h,
+        sources=sources,
+        targets=targets,
+        target_cost=target_cost,
+    )
+
+
+def _networkx_cost(q: QueryGraph) -> float:
+    g = nx.DiGraph()
+    coo = q.adjacency.tocoo()
+    g.add_weighted_edges_from(zip(coo.row.tolist(), coo.col.tolist(), coo.data.tolist(), strict=True))
+    g.add_node("S")
+    g.add_node("T")
+    for s in q.sources:
+        g.add_edge("S", int(s), weight=0.0)
+    for t, c in zip(q.targets, q.target_cost, strict=True):
+        g.add_edge(int(t), "T", weight=float(c))
+    return nx.shortest_path_length(g, "S", "T", weight="weight")
+
+
+@pytest.mark.parametrize("seed", range(25))
+def test_astar_cost_equals_dijkstra_and_networkx(seed):
+    rng = np.random.default_rng(seed)
+    q = _random_query(rng)
+    try:
+        ref_cost, _ = dijkstra_reference(q)
+    except NoPathError:
+        with pytest.raises(NoPathError):
+            astar(q)
+        return
+    res = astar(q)
+    assert res.cost == pytest.approx(ref_cost, abs=1e-9)
+    assert res.cost == pytest.approx(_networkx_cost(q), abs=1e-9)
+    # The path is made of real edges, starts at a source, ends at the chosen target, and
+    # its cost adds up.
+    assert res.path[0] in set(q.sources.tolist())
+    assert res.path[-1] == q.targets[res.target_index]
+    walked = sum(q.adjacency[u, v] for u, v in zip(res.path[:-1], res.path[1:], strict=True))
+    assert walked + q.target_cost[res.target_index] == pytest.approx(res.cost, abs=1e-9)
+
+
+def test_astar_expands_fewer_nodes_than_dijkstra_on_a_grid():
+    # A long grid with the goal near the sources: the heuristic must prune the far side.
+    n = 200
+    xy = np.stack(np.meshgrid(np.arange(n), np.arange(5), indexing="ij"), -1).reshape(-1, 2)
+    idx = np.arange(len(xy)).reshape(n, 5)
+    src = np.concatenate([idx[:-1].ravel(), idx[1:].ravel(), idx[:, :-1].ravel(), idx[:, 1:].ravel()])
+    dst = np.concatenate([idx[1:].ravel(), idx[:-1].ravel(), idx[:, 1:].ravel(), idx[:, :-1].ravel()])
+    a = sp.csr_matrix((np.ones(len(src)), (src, dst)), shape=(len(xy), len(xy)))
+    goal = np.array([10.0, 2.0])
+    h = np.abs(xy - goal).sum(axis=1)  # Manhattan: consistent on a unit grid
+    rows = np.repeat(np.arange(len(xy)), np.diff(a.indptr))
+    target = idx[10, 2]
+    q = QueryGraph(a, rows, h, np.array([idx[0, 2]]), np.array([target]), np.array([0.0]))
+    res = astar(q)
+    assert res.cost == pytest.approx(10.0)
+    assert res.nodes_expanded < len(xy) / 4
+
+
+def test_unreachable_goal_raises_no_path():
+    a = sp.csr_matrix((np.ones(2), (np.array([0, 1]), np.array([1, 0]))), shape=(4, 4))
+    rows = np.array([0, 1])
+    q = QueryGraph(a, rows, np.zeros(4), np.array([0]), np.array([3]), np.array([0.0]))
+    with pytest.raises(NoPathError, match="not reachable"):
+        astar(q)
+    with pytest.raises(NoPathError):
+        dijkstra_reference(q)
+
+
+def test_no_sources_or_targets_raise_clear_errors():
+    a = sp.csr_matrix((2, 2))
+    q = QueryGraph(a, np.zeros(0, int), np.zeros(2), np.array([], int), np.array([1]), np.ones(1))
+    with pytest.raises(NoPathError, match="start"):
+        astar(q)
+    q = QueryGraph(a, np.zeros(0, int), np.zeros(2), np.array([0]), np.array([], int), np.ones(0))
+    with pytest.raises(NoPathError, match="goal"):
+        astar(q)
+
+
+def test_sources_with_different_heuristics_are_refused():
+    a = sp.csr_matrix((3, 3))
+    q = QueryGraph(a, np.zeros(0, int), np.array([0.0, 1.0, 0.0]), np.array([0, 1]),
+                   np.array([2]), np.zeros(1))
+    with pytest.raises(ValueError, match="same heuristic"):
+        astar(q)
