@@ -22,6 +22,7 @@ from probe_planner.core.errors import (
     NoPathError,
     PlannerError,
     PlanningTimeoutError,
+    UnknownObjectError,
 )
 from probe_planner.core.objects import bundled_object_names, resolve_object
 from probe_planner.core.params import PlannerParams
@@ -66,6 +67,19 @@ def _grasp_arg(text: str) -> tuple[int, ...]:
     return values
 
 
+def _load_object(text: str):
+    """A bundled name, or a mesh file path (the local operator may name any file)."""
+    if text in bundled_object_names():
+        return resolve_object(text)
+    path = Path(text)
+    if not path.is_file():
+        raise UnknownObjectError(
+            f"{text!r} is neither a bundled object ({', '.join(bundled_object_names())}) "
+            "nor an existing mesh file"
+        )
+    return resolve_object(path.name, objects_dir=path.parent)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="probe-plan",
@@ -107,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[probe-plan] {line}", file=sys.stderr, flush=True)
 
     try:
-        obj = resolve_object(args.object, allow_any_path=True)
+        obj = _load_object(args.object)
         probes = load_probe_set(args.probes) if args.probes else default_probe_set()
         params = PlannerParams(
             sampling=args.sampling,

@@ -1,0 +1,31 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>probe_cell</name>
+  <version>0.1.0</version>
+  <description>
+    Recording, replay and review of the four-probe micromanipulation cell: an MCAP recorder
+    (ros2msg schemas, raw CDR messages, run metadata, crash recovery), a timed replay and a
+    review renderer (plots, 3D animation, self-contained HTML page).
+  </description>
+  <maintainer email="dev@example.invalid">Probe cell developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>probe_msgs</exec_depend>
+  <exec_depend>probe_planner</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <!-- mcap, mcap-ros2-support, trimesh and zstandard have no rosdep keys: pip installs them. -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,446 @@
+"""MCAP recorder of the cell topics, and the ``probe-recorder`` / ``probe-mcap-recover`` CLIs.
+
+The recorder subscribes with ``raw=True``: the CDR bytes the middleware delivers go into
+the file untouched (no deserialise/serialise round trip). ``log_time`` is the receive time
+reported by the middleware, ``publish_time`` the header stamp when the type starts with a
+``std_msgs/Header`` (else the middleware's source timestamp).
+
+Run metadata (``probe_cell.run``) is written when recording starts; every plan seen on a
+``probe_msgs/msg/ManipulationPlan`` topic is also stored as a ``probe_cell.plan`` metadata
+record and a ``plan/<plan_id>.json`` attachment, the moment it arrives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO
+
+import rclpy
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from probe_cell.errors import MessageDefinitionError, RecordingError
+from probe_cell.mcap_io import (
+    DEFAULT_CHUNK_SIZE,
+    PLAN_METADATA,
+    RUN_METADATA,
+    STOP_METADATA,
+    CdrMcapWriter,
+    recover_main,
+    run_metadata,
+)
+from probe_cell.schemas import header_stamp_ns, normalize_type_name, schema_name
+from probe_planner.core.errors import PlannerError
+
+__all__ = [
+    "CELL_TOPICS",
+    "McapRecorder",
+    "main",
+    "message_class",
+    "recover_main",
+]
+
+#: The cell's topics and their types (design §3); recorded by default.
+CELL_TOPICS: dict[str, str] = {
+    "/execute": "probe_msgs/msg/ManipulationPlan",
+    "/tip_poses": "geometry_msgs/msg/PoseArray",
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/object_pose": "geometry_msgs/msg/PoseStamped",
+    "/execution_status": "probe_msgs/msg/ExecutionStatus",
+}
+
+PLAN_TYPE = "probe_msgs/msg/ManipulationPlan"
+
+
+def message_class(type_name: str) -> type:
+    """The rclpy message class of ``pkg/msg/Name`` (imported from ``pkg.msg``).
+
+    Raises
+    ------
+    MessageDefinitionError
+        If the package's Python bindings are not installed or lack the type.
+    """
+    package, name = normalize_type_name(type_name)
+    try:
+        module = importlib.import_module(f"{package}.msg")
+        return getattr(module, name)
+    except (ImportError, AttributeError) as exc:
+        raise MessageDefinitionError(
+            f"message type {package}/msg/{name} has no Python bindings ({exc}); is "
+            f"{package} built and installed?"
+        ) from exc
+
+
+def recording_qos(depth: int = 1000) -> QoSProfile:
+    """Reliable, volatile, keep-last ``depth``: compatible with reliable publishers of
+    either durability, and deep enough for kHz bursts while the executor is busy."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+
+
+class McapRecorder:
+    """Records topics of ``node`` to an MCAP stream.
+
+    A context manager over a binary stream: ``__exit__`` calls :meth:`close`, which writes
+    the summary and footer. The stream is left open (the caller owns it).
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        Node that owns the subscriptions; the caller spins it (any executor).
+    output : IO[bytes]
+        Writable binary stream (file opened ``"wb"`` or :class:`io.BytesIO`).
+    topics : mapping of str to (str or None), or sequence of str
+        Topics to record. A mapping gives types explicitly (``None``: resolve from the
+        graph); in a sequence, cell topics take their :data:`CELL_TOPICS` type and others
+        are resolved from the graph as soon as a publisher appears.
+    run_metadata : mapping of str to str, optional
+        Extra ``probe_cell.run`` entries (``object``, ``parameters``, ``plan`` ...).
+    chunk_size : int
+        Chunk size [bytes] (see :class:`~probe_cell.mcap_io.CdrMcapWriter`).
+    flush_interval_s : float
+        Longest time an open chunk stays in memory [s]: bounds what a SIGKILL loses.
+    compression : {"auto", "zstd", "lz4", "none"}
+    qos_depth : int
+        Subscription queue depth.
+    discovery_period_s : float
+        Period [s] of the graph look-up for topics whose type is not yet known.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        output: IO[bytes],
+        topics: Mapping[str, str | None] | Sequence[str] = CELL_TOPICS,
+        *,
+        run_metadata: Mapping[str, str] | None = None,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        flush_interval_s: float = 0.5,
+        compression: str = "auto",
+        qos_depth: int = 1000,
+        discovery_period_s: float = 0.5,
+    ) -> None:
+        if isinstance(topics, Mapping):
+            wanted = {str(t): (schema_name(ty) if ty else None) for t, ty in topics.items()}
+        else:
+            wanted = {str(t): CELL_TOPICS.get(str(t)) for t in topics}
+        if not wanted:
+            raise RecordingError("no topics to record")
+        for topic in wanted:
+            if not topic.startswith("/"):
+                raise RecordingError(f"topic names must be absolute, got {topic!r}")
+        self._node = node
+        self._lock = threading.Lock()
+        self._writer = CdrMcapWriter(
+            output,
+            chunk_size=chunk_size,
+            flush_interval_s=flush_interval_s,
+            compression=compression,
+        )
+        self._qos = recording_qos(qos_depth)
+        self._group = MutuallyExclusiveCallbackGroup()
+        self._subscriptions: dict[str, object] = {}
+        self._pending: dict[str, str | None] = {}
+        self._plans_seen: set[str] = set()
+        self._closed = False
+        self._start_ns = time.time_ns()
+        meta = dict(run_metadata or {})
+        record = _run_record(list(wanted), meta, self._start_ns)
+        self._writer.add_metadata(RUN_METADATA, record)
+        for topic, type_name in wanted.items():
+            if type_name is None:
+                self._pending[topic] = None
+            else:
+                self._subscribe(topic, type_name)
+        # One timer both flushes stale chunks (low-rate topics) and discovers pending types.
+        self._timer = node.create_timer(
+            min(flush_interval_s / 2, discovery_period_s), self._on_timer, self._group
+        )
+
+    # -- context manager --------------------------------------------------------------------
+    def __enter__(self) -> McapRecorder:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    # -- state --------------------------------------------------------------------------------
+    @property
+    def message_counts(self) -> dict[str, int]:
+        """Messages recorded per subscribed topic."""
+        with self._lock:
+            return self._writer.message_counts
+
+    @property
+    def topic_types(self) -> dict[str, str]:
+        """``{topic: "pkg/msg/Name"}`` of the topics subscribed so far."""
+        with self._lock:
+            return self._writer.topic_types
+
+    @property
+    def pending_topics(self) -> list[str]:
+        """Topics whose type has not been seen on the graph yet (not recorded yet)."""
+        return sorted(self._pending)
+
+    def record_plan_metadata(self, plan_json: str, *, plan_id: str = "", **extra: str) -> None:
+        """Store a plan (``probe-plan/1`` JSON) as metadata and attachment now."""
+        with self._lock:
+            self._store_plan(plan_json, plan_id, extra)
+
+    # -- subscriptions --------------------------------------------------------------------------
+    def _subscribe(self, topic: str, type_name: str) -> None:
+        cls = message_class(type_name)
+        with self._lock:
+            self._writer.add_channel(topic, type_name)
+        is_plan = schema_name(type_name) == PLAN_TYPE
+
+        def on_message(data: bytes, info: dict) -> None:
+            self._on_message(topic, cls if is_plan else None, data, info)
+
+        self._subscriptions[topic] = self._node.create_subscription(
+            cls, topic, on_message, self._qos, callback_group=self._group, raw=True
+        )
+        self._node.get_logger().info(f"recording {topic} [{schema_name(type_name)}]")
+
+    def _on_message(self, topic: str, plan_cls, data: bytes, info: dict) -> None:
+        received = info.get("received_timestamp") or time.time_ns()
+        with self._lock:
+            if self._closed:
+                return
+            publish = header_stamp_ns(data) if self._writer.has_header(topic) else None
+            if publish is None:
+                publish = info.get("source_timestamp") or received
+            self._writer.write(
+                topic,
+                data,
+                log_time_ns=received,
+                publish_time_ns=publish,
+                sequence=info.get("publication_sequence_number") or 0,
+            )
+            if plan_cls is not None:
+                try:
+                    plan = deserialize_message(data, plan_cls)
+                except Exception as exc:  # a malformed plan is still recorded, just not indexed
+                    self._node.get_logger().warning(f"cannot decode plan on {topic}: {exc}")
+                    return
+                self._store_plan(
+                    plan.plan_json,
+                    plan.plan_id,
+                    {"object": plan.object_name, "mesh": plan.mesh, "topic": topic},
+                )
+
+    def _store_plan(self, plan_json: str, plan_id: str, extra: Mapping[str, str]) -> None:
+        if not plan_json:
+            return
+        key = plan_id or f"plan-{len(self._plans_seen) + 1}"
+        if key in self._plans_seen:
+            return  # the same plan re-sent (e.g. latched): stored once
+        self._plans_seen.add(key)
+        record = {"plan_id": key, "plan_json": plan_json, **{k: str(v) for k, v in extra.items()}}
+        self._writer.add_metadata(PLAN_METADATA, record)
+        safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in key)
+        self._writer.add_attachment(f"plan/{safe}.json", "application/json", plan_json.encode())
+
+    def _on_timer(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            self._writer.maybe_flush()
+        if self._pending:
+            self._discover()
+
+    def _discover(self) -> None:
+        graph = dict(self._node.get_topic_names_and_types())
+        for topic in list(self._pending):
+            types = graph.get(topic)
+            if not types:
+                continue
+            if len(types) > 1:
+                self._node.get_logger().warning(
+                    f"{topic} has several types {types}; recording {types[0]}"
+                )
+            try:
+                self._subscribe(topic, types[0])
+            except (MessageDefinitionError, RecordingError) as exc:
+                self._node.get_logger().error(f"cannot record {topic}: {exc}")
+            del self._pending[topic]
+
+    # -- shutdown -----------------------------------------------------------------------------
+    def close(self) -> dict[str, int]:
+        """Stop recording, write the summary and footer; returns the message counts.
+
+        Idempotent. Safe after the context was shut down (SIGINT/SIGTERM): the file is
+        finished first, the ROS entities destroyed after.
+        """
+        with self._lock:
+            if self._closed:
+                return self._writer.message_counts
+            self._closed = True
+            counts = self._writer.message_counts
+            self._writer.add_metadata(
+                STOP_METADATA,
+                {
+                    "stop_time_ns": str(time.time_ns()),
+                    "message_counts": json.dumps(counts, sort_keys=True),
+                    "pending_topics": json.dumps(sorted(self._pending)),
+                },
+            )
+            self._writer.finish()
+        try:
+            self._node.destroy_timer(self._timer)
+            for subscription in self._subscriptions.values():
+                self._node.destroy_subscription(subscription)
+        except Exception:  # the context may already be gone; the file is what matters
+            pass
+        return counts
+
+
+def _run_record(topics: list[str], meta: dict[str, str], start_ns: int) -> dict[str, str]:
+    parameters = meta.pop("parameters", None)
+    try:
+        params = json.loads(parameters) if parameters else {}
+    except json.JSONDecodeError:
+        params = {"value": parameters}
+    return run_metadata(
+        topics=topics,
+        object_name=meta.pop("object", ""),
+        parameters=params if isinstance(params, dict) else {"value": params},
+        plan_json=meta.pop("plan", ""),
+        extra=meta,
+        start_time_ns=start_ns,
+    )
+
+
+# -- command line ---------------------------------------------------------------------------
+
+
+def _parse_topics(items: Sequence[str] | None) -> dict[str, str | None]:
+    """``/a`` or ``/a:pkg/msg/Type`` items to a topic → type mapping."""
+    if not items:
+        return dict(CELL_TOPICS)
+    topics: dict[str, str | None] = {}
+    for item in items:
+        topic, _, type_name = item.partition(":")
+        topics[topic] = type_name or CELL_TOPICS.get(topic)
+    return topics
+
+
+def _parse_metadata(items: Sequence[str] | None) -> dict[str, str]:
+    meta: dict[str, str] = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"probe-recorder: --metadata wants key=value, got {item!r}")
+        if value.startswith("@"):
+            # key=@file reads the value from a file (a plan JSON, a parameter YAML...).
+            value = Path(value[1:]).read_text(encoding="utf-8")
+        meta[key] = value
+    return meta
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="probe-recorder",
+        description=(
+            "Record cell topics to MCAP (ros2msg schemas, raw CDR). SIGINT/SIGTERM close the "
+            "file cleanly. Repair a file left by a killed recorder with "
+            "'probe-recorder recover BROKEN.mcap FIXED.mcap'."
+        ),
+    )
+    parser.add_argument("--output", "-o", required=True, help="MCAP file to write")
+    parser.add_argument(
+        "--topics",
+        nargs="+",
+        metavar="TOPIC[:TYPE]",
+        help=f"topics to record (default: {' '.join(CELL_TOPICS)}); unknown types are "
+        "taken from the ROS graph",
+    )
+    parser.add_argument(
+        "--metadata",
+        nargs="+",
+        metavar="KEY=VALUE",
+        help="run metadata (object=..., parameters=JSON, plan=@plan.json, any key)",
+    )
+    parser.add_argument("--duration", type=float, help="stop after this many seconds")
+    parser.add_argument("--chunk-size", type=int, default=DEFAULT_CHUNK_SIZE, help="[bytes]")
+    parser.add_argument(
+        "--flush-interval",
+        type=float,
+        default=0.5,
+        help="longest time a chunk stays in memory [s] (bounds what SIGKILL loses)",
+    )
+    parser.add_argument("--compression", default="auto", choices=["auto", "zstd", "lz4", "none"])
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``probe-recorder``: record until SIGINT/SIGTERM (or ``--duration``)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["recover"]:
+        return recover_main(argv[1:])
+    ros_args: list[str] = []
+    if "--ros-args" in argv:
+        i = argv.index("--ros-args")
+        argv, ros_args = argv[:i], argv[i:]
+    args = _build_parser().parse_args(argv)
+    topics = _parse_topics(args.topics)
+    meta = _parse_metadata(args.metadata)
+
+    rclpy.init(args=["probe-recorder", *ros_args])
+    node = rclpy.create_node("probe_recorder")
+    counts: dict[str, int] = {}
+    try:
+        with open(args.output, "wb") as stream:
+            try:
+                recorder = McapRecorder(
+                    node,
+                    stream,
+                    topics,
+                    run_metadata=meta,
+                    chunk_size=args.chunk_size,
+                    flush_interval_s=args.flush_interval,
+                    compression=args.compression,
+                )
+            except PlannerError as exc:
+                print(f"probe-recorder: {exc}", file=sys.stderr)
+                stream.close()
+                Path(args.output).unlink(missing_ok=True)  # a header-only file helps nobody
+                return 2
+            # Line-buffered readiness line: process supervisors and tests wait for it.
+            print(f"probe-recorder: recording {', '.join(topics)} to {args.output}", flush=True)
+            try:
+                if args.duration is None:
+                    rclpy.spin(node)
+                else:
+                    deadline = time.monotonic() + args.duration
+                    while rclpy.ok() and time.monotonic() < deadline:
+                        rclpy.spin_once(node, timeout_sec=min(0.1, args.duration))
+            except (KeyboardInterrupt, ExternalShutdownException):
+                pass
+            finally:
+                counts = recorder.close()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    total = sum(counts.values())
+    detail = ", ".join(f"{t} {n}" for t, n in counts.items())
+    print(f"probe-recorder: wrote {total} messages to {args.output} ({detail})", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,27 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>probe_driver_sim</name>
+  <version>0.1.0</version>
+  <description>
+    Simulated driver of the four-probe micromanipulation cell: executes
+    probe_msgs/ManipulationPlan on four XYZ stages with speed and acceleration limits and
+    publishes tip poses, joint states, the object pose and the execution status.
+  </description>
+  <maintainer email="dev@example.invalid">Probe cell developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>probe_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,211 @@
+"""Messages ↔ driver core records, named ``<target>_from_<source>``.
+
+ROS messages are SI (REP 103): metres, metres per second. The core is in micrometres. Every
+length crosses here and nowhere else: ``m = µm / 1e6``, ``µm = m · 1e6``. Quaternions keep
+the ``[x, y, z, w]`` order of both ``geometry_msgs/Quaternion`` and scipy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
+from probe_msgs.msg import (
+    ContactPoint,
+    ExecutionStatus,
+    ManipulationPlan,
+    ManipulationStep,
+    Probe,
+)
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from probe_driver_sim.driver import DriverStatus
+from probe_driver_sim.motion import AXIS_NAMES, N_PROBES, DriverPlan, MotionSample, PlanStep
+
+UM_PER_M = 1e6
+
+#: The 12 prismatic joints, in ``/joint_states`` order.
+JOINT_NAMES = tuple(f"probe{k + 1}_{axis}" for k in range(N_PROBES) for axis in AXIS_NAMES)
+
+
+def um_from_xyz(msg) -> np.ndarray:
+    """A Point/Vector3 in metres → ndarray (3,) [µm]."""
+    return np.array([msg.x, msg.y, msg.z], dtype=float) * UM_PER_M
+
+
+def xyz_from_msg(msg) -> np.ndarray:
+    """A Point/Vector3 (unitless, e.g. an axis) → ndarray (3,)."""
+    return np.array([msg.x, msg.y, msg.z], dtype=float)
+
+
+def point_from_um(values) -> Point:
+    """ndarray (3,) [µm] → geometry_msgs/Point [m]."""
+    x, y, z = (float(v) / UM_PER_M for v in values)
+    return Point(x=x, y=y, z=z)
+
+
+def vector3_from_um(values) -> Vector3:
+    """ndarray (3,) [µm] → geometry_msgs/Vector3 [m]."""
+    x, y, z = (float(v) / UM_PER_M for v in values)
+    return Vector3(x=x, y=y, z=z)
+
+
+def vector3_from_array(values) -> Vector3:
+    """ndarray (3,) (unitless) → geometry_msgs/Vector3."""
+    x, y, z = (float(v) for v in values)
+    return Vector3(x=x, y=y, z=z)
+
+
+def quat_from_msg(msg: Quaternion) -> np.ndarray:
+    """geometry_msgs/Quaternion → ndarray (4,) ``[x, y, z, w]``."""
+    return np.array([msg.x, msg.y, msg.z, msg.w], dtype=float)
+
+
+def quaternion_from_quat(q) -> Quaternion:
+    """ndarray (4,) ``[x, y, z, w]`` → geometry_msgs/Quaternion."""
+    x, y, z, w = (float(v) for v in q)
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
+def pose_from_um(position, orientation) -> Pose:
+    """Position [µm] and ``[x, y, z, w]`` → geometry_msgs/Pose [m]."""
+    return Pose(position=point_from_um(position), orientation=quaternion_from_quat(orientation))
+
+
+def plan_step_from_msg(msg: ManipulationStep) -> PlanStep:
+    """probe_msgs/ManipulationStep [m] → :class:`PlanStep` [µm]."""
+    return PlanStep(
+        kind=int(msg.kind),
+        grasp_before=np.asarray(msg.grasp_before),
+        grasp_after=np.asarray(msg.grasp_after),
+        axis_world=xyz_from_msg(msg.axis),
+        angle=float(msg.angle),
+        orientation_before=quat_from_msg(msg.orientation_before),
+        orientation_after=quat_from_msg(msg.orientation_after),
+        translation_world=um_from_xyz(msg.translation),
+        position_before=um_from_xyz(msg.position_before),
+        position_after=um_from_xyz(msg.position_after),
+        tips_before=np.array([um_from_xyz(p) for p in msg.tips_before]),
+        tips_after=np.array([um_from_xyz(p) for p in msg.tips_after]),
+    )
+
+
+def driver_plan_from_msg(msg: ManipulationPlan) -> DriverPlan:
+    """probe_msgs/ManipulationPlan [m] → :class:`DriverPlan` [µm].
+
+    Raises
+    ------
+    PlanRejectedError
+        When the message cannot even be read as a plan (e.g. an unknown step kind).
+    """
+    return DriverPlan(
+        plan_id=msg.plan_id,
+        probe_ids=tuple(int(p.id) for p in msg.probes),
+        probe_axes_world=np.array([xyz_from_msg(p.axis) for p in msg.probes]).reshape(-1, 3),
+        contact_ids=np.array([int(c.id) for c in msg.contacts], dtype=np.int64),
+        contact_points_object=np.array([um_from_xyz(c.point) for c in msg.contacts]).reshape(-1, 3),
+        start_orientation=quat_from_msg(msg.start.orientation),
+        start_position=um_from_xyz(msg.start.position),
+        start_grasp=np.asarray(msg.start_grasp),
+        goal_orientation=quat_from_msg(msg.goal.orientation),
+        goal_position=um_from_xyz(msg.goal.position),
+        steps=tuple(plan_step_from_msg(s) for s in msg.steps),
+        object_name=msg.object_name,
+    )
+
+
+def step_msg_from_plan_step(step: PlanStep) -> ManipulationStep:
+    """:class:`PlanStep` [µm] → probe_msgs/ManipulationStep [m] (no force set-points)."""
+    return ManipulationStep(
+        kind=int(step.kind),
+        grasp_before=np.asarray(step.grasp_before, dtype=np.int32),
+        grasp_after=np.asarray(step.grasp_after, dtype=np.int32),
+        axis=vector3_from_array(step.axis_world),
+        angle=float(step.angle),
+        orientation_before=quaternion_from_quat(step.orientation_before),
+        orientation_after=quaternion_from_quat(step.orientation_after),
+        translation=vector3_from_um(step.translation_world),
+        position_before=point_from_um(step.position_before),
+        position_after=point_from_um(step.position_after),
+        tips_before=[point_from_um(p) for p in step.tips_before],
+        tips_after=[point_from_um(p) for p in step.tips_after],
+        cost=abs(float(step.angle)),
+    )
+
+
+def plan_msg_from_driver_plan(
+    plan: DriverPlan, *, stamp: Time | None = None, frame_id: str = "world"
+) -> ManipulationPlan:
+    """:class:`DriverPlan` [µm] → probe_msgs/ManipulationPlan [m].
+
+    For tests and tools that feed the driver without the planner: probe half-angles,
+    lengths, contact normals, force set-points and ``plan_json`` are left empty.
+    """
+    return ManipulationPlan(
+        header=Header(stamp=stamp or Time(), frame_id=frame_id),
+        plan_id=plan.plan_id,
+        object_name=plan.object_name,
+        probes=[
+            Probe(id=pid, axis=vector3_from_array(axis))
+            for pid, axis in zip(plan.probe_ids, plan.probe_axes_world, strict=True)
+        ],
+        contacts=[
+            ContactPoint(id=int(cid), point=point_from_um(p))
+            for cid, p in zip(plan.contact_ids, plan.contact_points_object, strict=True)
+        ],
+        start=pose_from_um(plan.start_position, plan.start_orientation),
+        goal=pose_from_um(plan.goal_position, plan.goal_orientation),
+        start_grasp=np.asarray(plan.start_grasp, dtype=np.int32),
+        steps=[step_msg_from_plan_step(s) for s in plan.steps],
+        cost_rotation=float(sum(abs(s.angle) for s in plan.steps)),
+    )
+
+
+def pose_array_from_tips(tips_world, probe_orientations, stamp: Time, frame_id: str) -> PoseArray:
+    """Tip positions [µm] → geometry_msgs/PoseArray [m], probes 1..4 in order.
+
+    Parameters
+    ----------
+    tips_world : array_like, shape (4, 3)
+        World [µm].
+    probe_orientations : array_like, shape (4, 4)
+        Each probe's fixed orientation ``[x, y, z, w]`` (taking +z to its axis).
+    stamp : builtin_interfaces/Time
+    frame_id : str
+    """
+    return PoseArray(
+        header=Header(stamp=stamp, frame_id=frame_id),
+        poses=[pose_from_um(t, q) for t, q in zip(tips_world, probe_orientations, strict=True)],
+    )
+
+
+def joint_state_from_sample(sample: MotionSample, stamp: Time, frame_id: str) -> JointState:
+    """One unbatched :class:`MotionSample` → sensor_msgs/JointState [m, m/s] (12 axes)."""
+    return JointState(
+        header=Header(stamp=stamp, frame_id=frame_id),
+        name=list(JOINT_NAMES),
+        position=[float(v) / UM_PER_M for v in sample.joint_positions],
+        velocity=[float(v) / UM_PER_M for v in sample.joint_velocities],
+    )
+
+
+def pose_stamped_from_object(position, orientation, stamp: Time, frame_id: str) -> PoseStamped:
+    """Object position [µm] and orientation ``[x, y, z, w]`` → geometry_msgs/PoseStamped [m]."""
+    return PoseStamped(
+        header=Header(stamp=stamp, frame_id=frame_id), pose=pose_from_um(position, orientation)
+    )
+
+
+def status_msg_from_status(status: DriverStatus, stamp: Time, frame_id: str) -> ExecutionStatus:
+    """:class:`DriverStatus` → probe_msgs/ExecutionStatus."""
+    return ExecutionStatus(
+        header=Header(stamp=stamp, frame_id=frame_id),
+        state=int(status.state),
+        plan_id=status.plan_id,
+        step_index=int(status.step_index),
+        step_count=int(status.step_count),
+        step_progress=float(status.step_progress),
+        progress=float(status.progress),
+        message=status.message,
+    )

@@ -1,0 +1,251 @@
+"""The driver's state machine, without ROS: plans in, samples and statuses out.
+
+:class:`SimulatedDriver` owns what the stages hold (:class:`~probe_driver_sim.motion.DriverState`),
+the running trajectory and the execution status. The node calls :meth:`SimulatedDriver.execute`
+on ``/execute``, :meth:`SimulatedDriver.cancel` on ``/cancel`` and :meth:`SimulatedDriver.tick`
+from its control timer, and publishes what ``tick`` returns. Times are node-clock seconds;
+trajectory time runs ``time_scale`` times faster.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, replace
+from typing import NamedTuple
+
+import numpy as np
+
+from probe_driver_sim.errors import PlanRejectedError
+from probe_driver_sim.motion import (
+    DriverPlan,
+    DriverState,
+    MotionSample,
+    Trajectory,
+    check_stages,
+    static_sample,
+)
+from probe_driver_sim.validation import prepare_execution
+
+
+class ExecutionState(enum.IntEnum):
+    """Execution state (values equal ``probe_msgs/msg/ExecutionStatus.STATE_*``)."""
+
+    IDLE = 0
+    EXECUTING = 1
+    SUCCEEDED = 2
+    CANCELLED = 3
+    REJECTED = 4
+    FAILED = 5
+
+
+@dataclass(frozen=True)
+class DriverStatus:
+    """What ``/execution_status`` reports (see ExecutionStatus.msg)."""
+
+    state: ExecutionState
+    plan_id: str = ""
+    step_index: int = -1
+    step_count: int = 0
+    step_progress: float = 0.0
+    progress: float = 0.0
+    message: str = ""
+
+
+class Tick(NamedTuple):
+    """One control tick: the sample to publish, the status, and lines worth logging.
+
+    Attributes
+    ----------
+    sample : MotionSample
+        Unbatched (tips (4, 3) [µm], ...).
+    status : DriverStatus
+    has_object : bool
+        False until an object was placed (the node then does not publish its pose).
+    events : tuple of str
+        Step starts and the end of a plan, for the log.
+    """
+
+    sample: MotionSample
+    status: DriverStatus
+    has_object: bool
+    events: tuple[str, ...]
+
+
+class SimulatedDriver:
+    """Four simulated XYZ stages executing one plan at a time.
+
+    Parameters
+    ----------
+    stages : sequence of StageSpec, length 4
+    home_tips_world : array_like, shape (4, 3)
+        Start-up tip positions, world [µm] (see :func:`~probe_driver_sim.motion.home_tips_world`).
+    control_period : float
+        Control period [s] (validation samples trajectories at this period).
+    time_scale : float
+        Trajectory seconds per node-clock second.
+    """
+
+    def __init__(self, stages, home_tips_world, control_period: float, time_scale: float = 1.0):
+        self.stages = check_stages(stages)
+        self.control_period = float(control_period)
+        self.time_scale = float(time_scale)
+        self._state = DriverState(np.asarray(home_tips_world, dtype=float))
+        self._status = DriverStatus(ExecutionState.IDLE, message="idle at home")
+        self._plan: DriverPlan | None = None
+        self._trajectory: Trajectory | None = None
+        self._t_start = 0.0
+        self._tau = 0.0
+        self._reported_step = -2
+
+    @property
+    def state(self) -> DriverState:
+        """What the stages hold now (as of the last tick)."""
+        return self._state
+
+    @property
+    def status(self) -> DriverStatus:
+        return self._status
+
+    @property
+    def executing(self) -> bool:
+        return self._trajectory is not None
+
+    @property
+    def trajectory(self) -> Trajectory | None:
+        """The running trajectory, or None."""
+        return self._trajectory
+
+    def execute(self, plan: DriverPlan, now: float) -> DriverStatus:
+        """Start ``plan`` at node time ``now`` [s], or refuse it without moving.
+
+        Returns
+        -------
+        DriverStatus
+            ``EXECUTING``, or ``REJECTED`` with the reasons. A plan arriving while another
+            runs is rejected and the running one continues (its status is unchanged).
+        """
+        if self._trajectory is not None:
+            return DriverStatus(
+                ExecutionState.REJECTED,
+                plan.plan_id,
+                step_count=len(plan.steps),
+                message=f"plan {plan.plan_id!r} rejected: plan {self._plan.plan_id!r} is executing",
+            )
+        try:
+            trajectory = prepare_execution(plan, self.stages, self._state, self.control_period)
+        except PlanRejectedError as exc:
+            self._status = DriverStatus(
+                ExecutionState.REJECTED,
+                plan.plan_id,
+                step_count=len(plan.steps),
+                message=f"plan {plan.plan_id!r} rejected: {exc}",
+            )
+            return self._status
+        self._plan, self._trajectory = plan, trajectory
+        self._t_start, self._tau, self._reported_step = float(now), 0.0, -2
+        self._status = self._running_status(0.0)
+        return self._status
+
+    def refuse(self, plan_id: str, step_count: int, reason: str) -> DriverStatus:
+        """Reject a plan that could not even be read (the running plan, if any, goes on)."""
+        status = DriverStatus(
+            ExecutionState.REJECTED,
+            plan_id,
+            step_count=step_count,
+            message=f"plan {plan_id!r} rejected: {reason}",
+        )
+        if self._trajectory is None:
+            self._status = status
+        return status
+
+    def cancel(self, now: float) -> DriverStatus | None:
+        """Stop where the stages are (the last ticked sample); None if nothing runs.
+
+        The object stays held if the probes held it at that instant.
+        """
+        if self._trajectory is None:
+            return None
+        progress = self._trajectory.progress_at(self._tau)
+        self._state = self._trajectory.state_at(self._tau)
+        self._status = replace(
+            self._running_status(self._tau),
+            state=ExecutionState.CANCELLED,
+            message=f"cancelled in step {progress.step_index} ({progress.phase}) "
+            f"at t = {self._tau:.3f} s",
+        )
+        self._trajectory = None
+        return self._status
+
+    def fail(self, message: str) -> DriverStatus:
+        """Stop on an internal error where the stages are; status FAILED with ``message``."""
+        if self._trajectory is not None:
+            self._state = self._trajectory.state_at(self._tau)
+            self._status = replace(
+                self._running_status(self._tau), state=ExecutionState.FAILED, message=message
+            )
+            self._trajectory = None
+        else:
+            self._status = replace(self._status, state=ExecutionState.FAILED, message=message)
+        return self._status
+
+    def tick(self, now: float) -> Tick:
+        """Advance to node time ``now`` [s]; return what to publish."""
+        events: list[str] = []
+        trajectory = self._trajectory
+        if trajectory is None:
+            sample = static_sample(self._state)
+        else:
+            # never run backwards, even if the clock does
+            self._tau = max(self._tau, (float(now) - self._t_start) * self.time_scale)
+            tau = min(self._tau, trajectory.duration)
+            sample = trajectory.sample(tau)
+            events += self._step_events(trajectory, tau)
+            if self._tau >= trajectory.duration:
+                self._state = trajectory.state_at(trajectory.duration)
+                self._status = replace(
+                    self._running_status(trajectory.duration),
+                    state=ExecutionState.SUCCEEDED,
+                    message=f"plan {trajectory.plan_id!r} finished "
+                    f"({trajectory.duration:.3f} s of motion)",
+                )
+                self._trajectory = None
+                events.append(self._status.message)
+            else:
+                self._state = trajectory.state_at(tau)
+                self._status = self._running_status(tau)
+        return Tick(sample, self._status, self._state.object_position is not None, tuple(events))
+
+    def _running_status(self, tau: float) -> DriverStatus:
+        progress = self._trajectory.progress_at(tau)
+        return DriverStatus(
+            ExecutionState.EXECUTING,
+            self._trajectory.plan_id,
+            progress.step_index,
+            self._trajectory.step_count,
+            progress.step_progress,
+            progress.progress,
+            "approaching the start pose" if progress.step_index < 0 else "",
+        )
+
+    def _step_events(self, trajectory: Trajectory, tau: float) -> list[str]:
+        current = trajectory.progress_at(tau).step_index
+        events = []
+        if self._reported_step == -2:
+            events.append(
+                f"plan {trajectory.plan_id!r}: {trajectory.step_count} steps, "
+                f"{trajectory.duration:.3f} s of motion"
+                + (
+                    ", approaching the start pose first"
+                    if trajectory.segments[0].step_index < 0
+                    else ""
+                )
+            )
+            self._reported_step = -1
+        for i in range(self._reported_step + 1, current + 1):
+            kind = self._plan.steps[i].kind.name.lower()
+            events.append(
+                f"plan {trajectory.plan_id!r}: step {i} ({kind}) started "
+                f"[{i + 1} of {trajectory.step_count}]"
+            )
+        self._reported_step = max(self._reported_step, current)
+        return events

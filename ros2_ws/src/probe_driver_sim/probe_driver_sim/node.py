@@ -1,0 +1,188 @@
+"""The ``probe-driver-sim`` node: ``/execute`` and ``/cancel`` in, the cell's state out.
+
+Thin: parameters → :class:`~probe_driver_sim.driver.SimulatedDriver`; messages are turned
+into core records (and back) by :mod:`probe_driver_sim.conversions`. One control timer on
+the node clock drives everything; no callback blocks.
+
+Topics (relative names, so ``/execute`` etc. in the root namespace):
+
+- subscribes ``execute`` (probe_msgs/msg/ManipulationPlan), ``cancel`` (std_msgs/msg/Empty);
+- publishes at ``control_rate``: ``tip_poses`` (geometry_msgs/msg/PoseArray),
+  ``joint_states`` (sensor_msgs/msg/JointState), ``object_pose``
+  (geometry_msgs/msg/PoseStamped, once an object has been placed) and
+  ``execution_status`` (probe_msgs/msg/ExecutionStatus); the samples of one tick share one
+  header stamp. A status is also published at once on a plan's acceptance, rejection or
+  cancel.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import rclpy
+from geometry_msgs.msg import PoseArray, PoseStamped
+from probe_msgs.msg import ExecutionStatus, ManipulationPlan
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Empty
+
+from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
+from probe_driver_sim.conversions import (
+    driver_plan_from_msg,
+    joint_state_from_sample,
+    pose_array_from_tips,
+    pose_stamped_from_object,
+    status_msg_from_status,
+)
+from probe_driver_sim.driver import ExecutionState, SimulatedDriver
+from probe_driver_sim.errors import DriverConfigError, PlanRejectedError
+from probe_driver_sim.motion import home_tips_world, probe_quaternion_from_axis
+
+QOS_DEPTH = 10
+
+_DESCRIPTIONS = {
+    "driver_config": "driver YAML read for the defaults of the other parameters ('' = shipped)",
+    "control_rate": "control loop and publishing rate [Hz]",
+    "time_scale": "simulation speed factor (trajectory seconds per node-clock second)",
+    "probes_config": "probe layout YAML ('' = probe_planner/config/probes.yaml)",
+    "frame_id": "frame of every published header",
+    "home_center": "where objects are expected, world [µm]",
+    "home_distance": "home tip = home_center + home_distance * axis [µm]",
+}
+
+
+class DriverSimNode(Node):
+    """Simulated four-probe driver.
+
+    Parameters
+    ----------
+    node_name : str
+    **kwargs
+        Passed to ``rclpy.node.Node`` (``context``, ``namespace``, ``parameter_overrides``...).
+
+    Raises
+    ------
+    DriverConfigError
+        Invalid parameters, driver YAML or probe layout.
+    """
+
+    def __init__(self, node_name: str = "probe_driver_sim", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        self.settings = self._read_settings()
+        stages = load_stages(self.settings.probes_config)
+        home = home_tips_world(stages, self.settings.home_center, self.settings.home_distance)
+        self.driver = SimulatedDriver(
+            stages, home, self.settings.control_period, self.settings.time_scale
+        )
+        self._probe_orientations = [probe_quaternion_from_axis(s.axis_world) for s in stages]
+        self._frame = self.settings.frame_id
+
+        self._tip_pub = self.create_publisher(PoseArray, "tip_poses", QOS_DEPTH)
+        self._joint_pub = self.create_publisher(JointState, "joint_states", QOS_DEPTH)
+        self._object_pub = self.create_publisher(PoseStamped, "object_pose", QOS_DEPTH)
+        self._status_pub = self.create_publisher(ExecutionStatus, "execution_status", QOS_DEPTH)
+        self.create_subscription(ManipulationPlan, "execute", self._on_execute, QOS_DEPTH)
+        self.create_subscription(Empty, "cancel", self._on_cancel, QOS_DEPTH)
+        self._origin_ns = self.get_clock().now().nanoseconds
+        self._timer = self.create_timer(self.settings.control_period, self._on_tick)
+        self.get_logger().info(
+            f"ready: {len(stages)} stages ({self.settings.probes_config or 'default layout'}), "
+            f"{self.settings.control_rate:g} Hz, time scale {self.settings.time_scale:g}, "
+            f"frame {self._frame!r}; idle at home"
+        )
+
+    def _read_settings(self) -> DriverSettings:
+        self.declare_parameter(
+            "driver_config", "", ParameterDescriptor(description=_DESCRIPTIONS["driver_config"])
+        )
+        path = self.get_parameter("driver_config").value
+        defaults = load_driver_settings(path or None).to_dict()
+        values = {}
+        for name, default in defaults.items():
+            if isinstance(default, tuple):
+                default = [float(x) for x in default]
+            descriptor = ParameterDescriptor(description=_DESCRIPTIONS[name])
+            values[name] = self.declare_parameter(name, default, descriptor).value
+        try:
+            return DriverSettings.from_dict(values)
+        except TypeError as exc:
+            raise DriverConfigError(f"bad driver parameter: {exc}") from exc
+
+    def _now(self):
+        now = self.get_clock().now()
+        return now, (now.nanoseconds - self._origin_ns) * 1e-9
+
+    def _publish_status(self, status, stamp) -> None:
+        self._status_pub.publish(status_msg_from_status(status, stamp, self._frame))
+
+    def _on_execute(self, msg: ManipulationPlan) -> None:
+        now, seconds = self._now()
+        try:
+            plan = driver_plan_from_msg(msg)
+        except PlanRejectedError as exc:
+            status = self.driver.refuse(msg.plan_id, len(msg.steps), str(exc))
+        else:
+            status = self.driver.execute(plan, seconds)
+        if status.state == ExecutionState.REJECTED:
+            self.get_logger().warning(status.message)
+        else:
+            self.get_logger().info(f"executing plan {msg.plan_id!r} ({len(msg.steps)} steps)")
+        self._publish_status(status, now.to_msg())
+
+    def _on_cancel(self, _msg: Empty) -> None:
+        now, seconds = self._now()
+        status = self.driver.cancel(seconds)
+        if status is None:
+            self.get_logger().info("cancel: no plan is executing")
+            return
+        self.get_logger().info(f"plan {status.plan_id!r} {status.message}")
+        self._publish_status(status, now.to_msg())
+
+    def _on_tick(self) -> None:
+        now, seconds = self._now()
+        try:
+            tick = self.driver.tick(seconds)
+        except Exception as exc:  # a bug must not kill the node: stop and report FAILED
+            status = self.driver.fail(f"internal error: {type(exc).__name__}: {exc}")
+            self.get_logger().error(status.message)
+            tick = self.driver.tick(seconds)
+        stamp = now.to_msg()
+        sample = tick.sample
+        self._tip_pub.publish(
+            pose_array_from_tips(sample.tips_world, self._probe_orientations, stamp, self._frame)
+        )
+        self._joint_pub.publish(joint_state_from_sample(sample, stamp, self._frame))
+        if tick.has_object:
+            self._object_pub.publish(
+                pose_stamped_from_object(
+                    sample.object_position, sample.object_orientation, stamp, self._frame
+                )
+            )
+        self._publish_status(tick.status, stamp)
+        for event in tick.events:
+            self.get_logger().info(event)
+
+
+def main(args=None) -> int:
+    """Console script ``probe-driver-sim`` (ROS arguments: ``--ros-args -p time_scale:=20``)."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = DriverSimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except DriverConfigError as exc:
+        print(f"probe-driver-sim: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,375 @@
+"""Checks a plan must pass before the driver moves (pure; no ROS).
+
+:func:`plan_problems` checks the plan itself (finite numbers, unit axes and quaternions,
+known contact ids, grasp and pose continuity, tips on ``c + R p``, the start against what
+the driver holds); :func:`trajectory_problems` checks the motion the driver would make
+(every tip inside its stage, exactly and at the control period; speeds within limits);
+:func:`prepare_execution` runs both and returns the trajectory or raises
+:class:`~probe_driver_sim.errors.PlanRejectedError` with every reason.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from probe_driver_sim.errors import PlanRejectedError
+from probe_driver_sim.motion import (
+    AXIS_NAMES,
+    N_PROBES,
+    DriverPlan,
+    DriverState,
+    StepKind,
+    Trajectory,
+    build_trajectory,
+    check_stages,
+    object_points_world,
+    quat_distance,
+    quat_from_axis_angle,
+    quat_multiply,
+    quat_normalize,
+)
+
+#: Quaternion continuity (sign-invariant distance) between consecutive poses.
+ORIENTATION_TOL = 1e-9
+#: The plan's goal against the pose its steps reach (quaternion distance).
+GOAL_ORIENTATION_TOL = 1e-6
+#: Object position continuity [µm].
+POSITION_TOL = 1e-6
+#: A stated grasping tip against ``c + R p``, and the held tips against the plan [µm].
+TIP_TOL = 1e-3
+#: Unit vectors and quaternions: ``|‖x‖ − 1|`` at most this.
+UNIT_TOL = 1e-6
+#: The plan's probe axes against the driver's [rad].
+AXIS_ANGLE_TOL = 1e-6
+#: Floating-point slack on stage limits [µm].
+LIMIT_TOL = 1e-9
+
+
+def _fmt(values) -> str:
+    return "[" + ", ".join(f"{float(v):.6g}" for v in np.ravel(values)) + "]"
+
+
+def _step_name(plan: DriverPlan, i: int) -> str:
+    return f"step {i} ({plan.steps[i].kind.name.lower()})"
+
+
+def _finite_problems(plan: DriverPlan) -> list[str]:
+    problems = []
+    fields = [
+        ("probe axes", plan.probe_axes_world),
+        ("contact points", plan.contact_points_object),
+        ("start orientation", plan.start_orientation),
+        ("start position", plan.start_position),
+        ("goal orientation", plan.goal_orientation),
+        ("goal position", plan.goal_position),
+    ]
+    for i, step in enumerate(plan.steps):
+        name = _step_name(plan, i)
+        fields += [
+            (f"{name} axis", step.axis_world),
+            (f"{name} angle", np.array([step.angle])),
+            (f"{name} orientation_before", step.orientation_before),
+            (f"{name} orientation_after", step.orientation_after),
+            (f"{name} translation", step.translation_world),
+            (f"{name} position_before", step.position_before),
+            (f"{name} position_after", step.position_after),
+            (f"{name} tips_before", step.tips_before),
+            (f"{name} tips_after", step.tips_after),
+        ]
+    for name, value in fields:
+        if not np.all(np.isfinite(value)):
+            problems.append(f"{name} is not finite (NaN or inf): {_fmt(value)}")
+    return problems
+
+
+def _grasp_problems(plan: DriverPlan, grasp, where: str) -> list[str]:
+    known = set(int(c) for c in plan.contact_ids)
+    problems = [
+        f"unknown contact id {cid} for probe {k + 1} in {where} (not in plan.contacts)"
+        for k, cid in enumerate(grasp)
+        if cid != 0 and cid not in known
+    ]
+    used = [c for c in grasp if c]
+    if len(used) != 3:
+        problems.append(f"{where} {list(grasp)} must engage exactly three probes")
+    if len(set(used)) != len(used):
+        problems.append(f"{where} {list(grasp)} puts two probes on one contact")
+    return problems
+
+
+def _tip_problems(plan, grasp, position, orientation, tips, where: str) -> list[str]:
+    engaged = np.asarray(grasp) != 0
+    expected = object_points_world(
+        position, quat_normalize(orientation), plan.contact_points(grasp)
+    )
+    error = np.linalg.norm(tips - expected, axis=1)
+    return [
+        f"{where} tip of probe {k + 1} is {error[k]:.6g} µm off c + R p (discontinuous)"
+        for k in np.flatnonzero(engaged & (error > TIP_TOL))
+    ]
+
+
+def plan_problems(plan: DriverPlan, stages, state: DriverState) -> list[str]:
+    """Everything that makes ``plan`` unexecutable from ``state``, before any motion.
+
+    Parameters
+    ----------
+    plan : DriverPlan
+    stages : sequence of StageSpec, length 4
+        The driver's probes (axes checked against the plan's).
+    state : DriverState
+        The driver now; when it holds an object, the plan must start at the held pose, with
+        the held grasp, and its grasping tips where the held tips are.
+
+    Returns
+    -------
+    list of str
+        One sentence per problem (empty when the plan is fine). The stage limits are
+        checked on the trajectory by :func:`trajectory_problems`.
+    """
+    stages = check_stages(stages)
+    problems = _finite_problems(plan)
+    if problems:
+        return problems  # nothing below means anything with NaN around
+
+    # probes
+    if plan.probe_ids != tuple(range(1, N_PROBES + 1)):
+        problems.append(f"plan probes have ids {list(plan.probe_ids)}, the driver has 1..4")
+    else:
+        for stage, axis in zip(stages, plan.probe_axes_world, strict=True):
+            norm = float(np.linalg.norm(axis))
+            if abs(norm - 1.0) > UNIT_TOL:
+                problems.append(f"probe {stage.probe_id} axis {_fmt(axis)} is not a unit vector")
+                continue
+            angle = math.acos(float(np.clip(axis @ stage.axis_world / norm, -1.0, 1.0)))
+            if angle > AXIS_ANGLE_TOL:
+                problems.append(
+                    f"probe {stage.probe_id} axis {_fmt(axis)} differs from the driver's "
+                    f"{_fmt(stage.axis_world)} by {angle:.3g} rad"
+                )
+    ids = plan.contact_ids
+    if len(set(ids.tolist())) != len(ids) or np.any(ids < 1):
+        problems.append(f"contact ids must be distinct and >= 1, got {ids.tolist()}")
+
+    # quaternions and axes
+    quats = [
+        ("start orientation", plan.start_orientation),
+        ("goal orientation", plan.goal_orientation),
+    ]
+    for i, step in enumerate(plan.steps):
+        quats += [
+            (f"{_step_name(plan, i)} orientation_before", step.orientation_before),
+            (f"{_step_name(plan, i)} orientation_after", step.orientation_after),
+        ]
+        if step.kind == StepKind.ROTATE and abs(np.linalg.norm(step.axis_world) - 1.0) > UNIT_TOL:
+            problems.append(
+                f"{_step_name(plan, i)} axis {_fmt(step.axis_world)} is not a unit vector"
+            )
+    for name, q in quats:
+        if abs(np.linalg.norm(q) - 1.0) > UNIT_TOL:
+            problems.append(f"{name} {_fmt(q)} is not a unit quaternion")
+
+    # grasps: known ids, three engaged; a gait swaps exactly two entries
+    problems += _grasp_problems(plan, plan.start_grasp, "start_grasp")
+    for i, step in enumerate(plan.steps):
+        name = _step_name(plan, i)
+        problems += _grasp_problems(plan, step.grasp_before, f"{name} grasp_before")
+        problems += _grasp_problems(plan, step.grasp_after, f"{name} grasp_after")
+        before, after = np.asarray(step.grasp_before), np.asarray(step.grasp_after)
+        if step.kind == StepKind.GAIT:
+            changed = np.flatnonzero(before != after)
+            attach = (before[changed] == 0) & (after[changed] != 0)
+            detach = (before[changed] != 0) & (after[changed] == 0)
+            if len(changed) != 2 or attach.sum() != 1 or detach.sum() != 1:
+                problems.append(
+                    f"{name} must change exactly two grasp entries (one idle probe attaches, "
+                    f"one grasping probe detaches): {before.tolist()} -> {after.tolist()}"
+                )
+        elif not np.array_equal(before, after):
+            problems.append(f"{name} changes the grasp {before.tolist()} -> {after.tolist()}")
+    if problems:
+        return problems  # the pose checks below need well-formed grasps
+
+    problems += _pose_problems(plan)
+    if state.holding:
+        problems += _held_problems(plan, state)
+    return problems
+
+
+def _pose_problems(plan: DriverPlan) -> list[str]:
+    problems = []
+    # each step on its own
+    for i, step in enumerate(plan.steps):
+        name = _step_name(plan, i)
+        q_b, q_a = quat_normalize(step.orientation_before), quat_normalize(step.orientation_after)
+        if step.kind == StepKind.ROTATE:
+            expected = quat_normalize(
+                quat_multiply(
+                    quat_from_axis_angle(quat_normalize(step.axis_world[None])[0], step.angle), q_b
+                )
+            )
+            moved_to = step.position_before
+        elif step.kind == StepKind.GAIT:
+            expected, moved_to = q_b, step.position_before
+        else:
+            expected, moved_to = q_b, step.position_before + step.translation_world
+        gap = float(quat_distance(expected, q_a))
+        if gap > ORIENTATION_TOL:
+            problems.append(
+                f"{name} orientation_after is {gap:.3g} off its expected value (discontinuous)"
+            )
+        gap = float(np.linalg.norm(step.position_after - moved_to))
+        if gap > POSITION_TOL:
+            problems.append(
+                f"{name} position_after is {gap:.6g} µm off its expected value (discontinuous)"
+            )
+        problems += _tip_problems(
+            plan, step.grasp_before, step.position_before, q_b, step.tips_before, f"{name} before:"
+        )
+        problems += _tip_problems(
+            plan, step.grasp_after, step.position_after, q_a, step.tips_after, f"{name} after:"
+        )
+
+    # consecutive steps, and the plan's start and goal
+    prev = ("start", plan.start_orientation, plan.start_position, plan.start_grasp, None)
+    for i, step in enumerate(plan.steps):
+        prev_name, q_prev, c_prev, g_prev, tips_prev = prev
+        where = f"{_step_name(plan, i)} after {prev_name}"
+        gap = float(quat_distance(quat_normalize(q_prev), quat_normalize(step.orientation_before)))
+        if gap > ORIENTATION_TOL:
+            problems.append(f"{where}: orientation jumps by {gap:.3g} (discontinuous)")
+        gap = float(np.linalg.norm(step.position_before - c_prev))
+        if gap > POSITION_TOL:
+            problems.append(f"{where}: object position jumps by {gap:.6g} µm (discontinuous)")
+        if tuple(step.grasp_before) != tuple(g_prev):
+            problems.append(
+                f"{where}: grasp jumps {list(g_prev)} -> {list(step.grasp_before)} (discontinuous)"
+            )
+        if tips_prev is not None:
+            gap = float(np.max(np.linalg.norm(step.tips_before - tips_prev, axis=1)))
+            if gap > TIP_TOL:
+                problems.append(f"{where}: a tip jumps by {gap:.6g} µm (discontinuous)")
+        prev = (
+            _step_name(plan, i),
+            step.orientation_after,
+            step.position_after,
+            step.grasp_after,
+            step.tips_after,
+        )
+    end_name, q_end, c_end = prev[0], prev[1], prev[2]
+    gap = float(quat_distance(quat_normalize(q_end), quat_normalize(plan.goal_orientation)))
+    if gap > GOAL_ORIENTATION_TOL:
+        problems.append(f"the goal orientation is {gap:.3g} away from where {end_name} ends")
+    gap = float(np.linalg.norm(c_end - plan.goal_position))
+    if gap > TIP_TOL:
+        problems.append(f"the goal position is {gap:.6g} µm away from where {end_name} ends")
+    return problems
+
+
+def _held_problems(plan: DriverPlan, state: DriverState) -> list[str]:
+    problems = []
+    gap = float(quat_distance(quat_normalize(plan.start_orientation), state.object_orientation))
+    if gap > ORIENTATION_TOL:
+        problems.append(
+            f"plan starts at orientation {_fmt(plan.start_orientation)} but the driver holds the "
+            f"object at {_fmt(state.object_orientation)} (discontinuous, gap {gap:.3g})"
+        )
+    gap = float(np.linalg.norm(plan.start_position - state.object_position))
+    if gap > POSITION_TOL:
+        problems.append(
+            f"plan starts at position {_fmt(plan.start_position)} µm but the driver holds the "
+            f"object at {_fmt(state.object_position)} µm (discontinuous)"
+        )
+    if tuple(plan.start_grasp) != tuple(state.grasp):
+        problems.append(
+            f"plan starts with grasp {list(plan.start_grasp)} but the driver holds "
+            f"{list(state.grasp)} (discontinuous)"
+        )
+    elif not problems:
+        problems += _tip_problems(
+            plan,
+            state.grasp,
+            plan.start_position,
+            plan.start_orientation,
+            state.tips_world,
+            "held:",
+        )
+    return problems
+
+
+def trajectory_problems(trajectory: Trajectory, stages, control_period: float) -> list[str]:
+    """Stage-limit and speed violations of a trajectory (empty when it is fine).
+
+    Every segment's exact tip range (lines: end points; arcs: analytic extrema) must lie in
+    each stage's box; the samples at the control period (and the end) must too, and their
+    tip speeds must stay within ``max_speed``. A violation names the probe, the axis, the
+    value, the bound, the step and the first sample time at which it happens.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    stages : sequence of StageSpec, length 4
+    control_period : float
+        Sampling period in trajectory time [s].
+
+    Returns
+    -------
+    list of str
+    """
+    stages = check_stages(stages)
+    lo_box = np.array([s.stage_min for s in stages]) - LIMIT_TOL
+    hi_box = np.array([s.stage_max for s in stages]) + LIMIT_TOL
+    vmax = np.array([s.max_speed for s in stages])
+    t = np.append(np.arange(0.0, trajectory.duration, control_period), trajectory.duration)
+    sample = trajectory.sample(t)
+    bad_sample = (sample.tips_world < lo_box) | (sample.tips_world > hi_box)  # (n, 4, 3)
+    problems = []
+    reported = set()
+    for i, (lo, hi) in enumerate(trajectory.tip_bounds()):
+        seg = trajectory.segments[i]
+        bad = (lo < lo_box) | (hi > hi_box)
+        for k, j in zip(*np.nonzero(bad), strict=True):
+            if (k, j) in reported:
+                continue
+            reported.add((k, j))
+            over = hi[k, j] > hi_box[k, j]
+            value, bound = (
+                (hi[k, j], stages[k].stage_max[j]) if over else (lo[k, j], stages[k].stage_min[j])
+            )
+            in_seg = (t >= trajectory.starts[i]) & (t <= trajectory.ends[i]) & bad_sample[:, k, j]
+            when = (
+                f" from t = {t[in_seg][0]:.3f} s" if np.any(in_seg) else " between control samples"
+            )
+            step = "the approach" if seg.step_index < 0 else f"step {seg.step_index}"
+            problems.append(
+                f"probe {k + 1} tip leaves its stage limits in {step} ({seg.phase}){when}: "
+                f"{AXIS_NAMES[j]} = {value:.6g} µm {'>' if over else '<'} {bound:.6g} µm"
+            )
+    speed = np.linalg.norm(sample.joint_velocities.reshape(-1, N_PROBES, 3), axis=2)
+    for k in np.flatnonzero(np.any(speed > vmax * (1 + 1e-9), axis=0)):
+        problems.append(
+            f"probe {k + 1} tip speed {speed[:, k].max():.6g} µm/s exceeds {vmax[k]:.6g} µm/s"
+        )
+    return problems
+
+
+def prepare_execution(
+    plan: DriverPlan, stages, state: DriverState, control_period: float
+) -> Trajectory:
+    """Check a plan and build its trajectory from ``state``; nothing moves here.
+
+    Raises
+    ------
+    PlanRejectedError
+        With every reason from :func:`plan_problems`, then from :func:`trajectory_problems`.
+    """
+    problems = plan_problems(plan, stages, state)
+    if problems:
+        raise PlanRejectedError(problems)
+    trajectory = build_trajectory(plan, stages, state)
+    problems = trajectory_problems(trajectory, stages, control_period)
+    if problems:
+        raise PlanRejectedError(problems)
+    return trajectory

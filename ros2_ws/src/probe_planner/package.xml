@@ -1,0 +1,37 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>probe_planner</name>
+  <version>0.1.0</version>
+  <description>
+    In-hand reorientation planning for a four-probe micromanipulation cell with adhesion:
+    the planning core (no ROS), the planner node serving /plan, and the offline CLI.
+  </description>
+  <maintainer email="dev@example.invalid">Probe cell developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>probe_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-trimesh</exec_depend>
+  <exec_depend>python3-networkx</exec_depend>
+  <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>python3-rtree</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-imageio</exec_depend>
+  <exec_depend>python3-psutil</exec_depend>
+  <!-- osqp, manifold3d, mcap and mcap-ros2-support have no rosdep keys: they come from
+       PyPI (requirements.txt at the repository root), also on a system ROS install. -->
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,761 @@
+"""Contact points on an object's surface (paper §3.1, Fig. 12).
+
+A contact point ``p`` with outward unit normal ``n`` (object frame O, µm) is admissible
+only where the tangent plane does not cut the object: every vertex ``v`` of the mesh
+satisfies ``n · (v − p) ≤ support_tol``. Such points lie on the convex hull, so a probe
+that passes the accessibility test (eq. 2) at ``p`` cannot hit the object elsewhere.
+
+The sampler, :func:`sample_contacts`, works in four stages.
+
+1. **Supporting faces.** A triangle whose plane supports the object (all hull vertices
+   on its inner side, within ``support_tol``) can host contacts anywhere inside it.
+2. **Regions.** Supporting faces are grouped into *flat* regions (connected, coplanar
+   within ``flat_tolerance``, planar within ``plane_tol``, and wide enough — ``2·area /
+   perimeter ≥ 2·edge_clearance`` — to be more than a facet of a tessellated curve) and
+   *curved* regions (the other supporting faces, connected across edges whose dihedral
+   angle is below ``sharp_angle``).
+3. **Candidates.** Flat regions get a regular square grid of step ``min_spacing`` laid in
+   their plane (aligned with their longest boundary edge); curved regions get random
+   points, uniform by area, drawn from ``rng``. Candidates closer than ``edge_clearance``
+   to a *clearance edge* are dropped: a sharp edge (dihedral angle > ``sharp_angle``) or
+   an edge between a supporting and a non-supporting face (where the tangent plane
+   starts to cut the object).
+4. **Selection.** Points are placed one at a time. The region that gets the next point is
+   chosen by the Sainte-Laguë rule on the regions' usable areas (so larger regions get
+   more points, in proportion), no region takes more than ``max_region_share`` of
+   ``n_target`` while others can still take points, and every region — or, when there are
+   more than ``n_target`` regions, ``n_target // 2`` regions chosen by farthest-point
+   order on their mean normals, to cover distinct directions — gets one point first. In a flat region the first point is the grid point nearest the
+   region's centroid and later ones are the grid points farthest from all points chosen
+   so far; in a curved region points are taken in random order (dart throwing). Every
+   new point keeps ``min_spacing`` from all points already chosen, on any region.
+
+If the object cannot host ``n_target`` points under these constraints, the sampler
+returns as many as fit, without a warning; :attr:`ContactSet.shortfall` says how many are
+missing and the caller reports it. The result depends only on the mesh, the parameters
+and the state of ``rng``.
+
+Normals of flat-region points are the region's plane normal (the supporting plane with
+that normal); normals of curved-region points are the normal of the triangle they lie
+on, i.e. exact for the tessellated surface, so the tangent-plane property holds exactly.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from probe_planner.core.errors import InvalidRequestError
+from probe_planner.core.mesh import ObjectModel
+
+#: Default number of contact points (paper: 41–44; ``PlannerParams.n_contacts``).
+DEFAULT_N_CONTACTS = 44
+
+#: Kind labels of :attr:`ContactSet.kind`.
+KIND_FLAT = "flat"
+KIND_CURVED = "curved"
+
+#: Default minimum spacing between contacts, as a fraction of the object radius.
+SPACING_FRACTION = 0.10
+#: Default edge clearance, as a fraction of the object radius.
+CLEARANCE_FRACTION = 0.04
+#: Default angle [rad] below which adjacent faces count as coplanar.
+DEFAULT_FLAT_TOLERANCE = math.radians(0.5)
+#: Default dihedral angle [rad] above which an edge is sharp.
+DEFAULT_SHARP_ANGLE = math.radians(20.0)
+#: Default largest share of ``n_target`` one region may take while others can still grow.
+DEFAULT_MAX_REGION_SHARE = 0.25
+#: Tangent-plane tolerance, as a fraction of the object radius.
+SUPPORT_TOL_FRACTION = 1e-5
+#: Flatness tolerance of a flat region, as a fraction of the object radius.
+PLANE_TOL_FRACTION = 1e-3
+
+# Caps that keep the candidate sets (and so time and memory) bounded on big meshes.
+_MAX_GRID_POINTS = 20_000
+_GRID_REFINEMENTS = (1, 2, 4)  # grid step = min_spacing / refinement, finest last resort
+_CURVED_DENSITY = 16.0  # random candidates per min_spacing² of curved area
+_MIN_CURVED_CANDIDATES = 32
+_MAX_CURVED_CANDIDATES = 20_000
+_CHUNK = 2_000_000  # largest temporary (rows × cols) array in chunked products
+
+
+@dataclass(frozen=True, eq=False)
+class ContactSet:
+    """Contact points on an object, in its frame O.
+
+    Contact ids are ``1..n`` (array index + 1), as in the plan file.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, 3)
+        Contact positions in the object frame O [µm].
+    normals : ndarray, shape (n, 3)
+        Outward unit surface normals at the contacts, object frame.
+    face_index : ndarray, shape (n,), int
+        Mesh triangle each point lies on.
+    kind : ndarray, shape (n,), str
+        ``"flat"`` (grid point of a flat region) or ``"curved"`` (random point).
+    region : ndarray, shape (n,), int
+        Index of the surface region the point was drawn from (flat regions first).
+    n_target : int
+        Number of points requested.
+    min_spacing : float
+        Minimum distance kept between any two points [µm].
+    edge_clearance : float
+        Minimum distance kept from sharp edges and support boundaries [µm].
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    face_index: np.ndarray
+    kind: np.ndarray
+    region: np.ndarray
+    n_target: int = 0
+    min_spacing: float = 0.0
+    edge_clearance: float = 0.0
+
+    def __post_init__(self) -> None:
+        points = np.array(self.points, dtype=np.float64).reshape(-1, 3)
+        normals = np.array(self.normals, dtype=np.float64).reshape(-1, 3)
+        n = len(points)
+        face_index = np.array(self.face_index, dtype=np.int64).reshape(-1)
+        kind = np.array(self.kind, dtype="<U6").reshape(-1)
+        region = np.array(self.region, dtype=np.int64).reshape(-1)
+        for label, arr in (("normals", normals), ("face_index", face_index)):
+            if len(arr) != n:
+                raise InvalidRequestError(f"ContactSet: {label} has {len(arr)} rows, points {n}")
+        for label, arr in (("kind", kind), ("region", region)):
+            if len(arr) != n:
+                raise InvalidRequestError(f"ContactSet: {label} has {len(arr)} rows, points {n}")
+        if not (np.all(np.isfinite(points)) and np.all(np.isfinite(normals))):
+            raise InvalidRequestError("ContactSet: points and normals must be finite")
+        norms = np.linalg.norm(normals, axis=1)
+        if n and np.max(np.abs(norms - 1.0)) > 1e-6:
+            raise InvalidRequestError(
+                f"ContactSet: normals must be unit vectors (norms {norms.min():.6g}.."
+                f"{norms.max():.6g})"
+            )
+        bad_kind = sorted(set(kind.tolist()) - {KIND_FLAT, KIND_CURVED})
+        if bad_kind:
+            raise InvalidRequestError(f"ContactSet: unknown kind(s) {bad_kind}")
+        for label, arr in (
+            ("points", points),
+            ("normals", normals),
+            ("face_index", face_index),
+            ("kind", kind),
+            ("region", region),
+        ):
+            arr.flags.writeable = False
+            object.__setattr__(self, label, arr)
+
+    @property
+    def n(self) -> int:
+        """Number of contact points."""
+        return len(self.points)
+
+    def __len__(self) -> int:
+        return self.n
+
+    @property
+    def ids(self) -> np.ndarray:
+        """Contact ids ``1..n``, shape (n,)."""
+        return np.arange(1, self.n + 1)
+
+    @property
+    def shortfall(self) -> int:
+        """How many of the requested ``n_target`` points the object could not host."""
+        return max(0, self.n_target - self.n)
+
+    def to_list(self) -> list[dict]:
+        """Plain-JSON list ``[{"id", "point", "normal"}, ...]`` (plan file ``contacts``)."""
+        return [
+            {"id": i + 1, "point": p, "normal": q}
+            for i, (p, q) in enumerate(
+                zip(self.points.tolist(), self.normals.tolist(), strict=True)
+            )
+        ]
+
+
+@dataclass(frozen=True)
+class _Regions:
+    """Surface analysis of a mesh: supporting faces, regions, clearance edges."""
+
+    supporting: np.ndarray  # (n_f,) bool
+    face_region: np.ndarray  # (n_f,) int, -1 outside every region
+    region_flat: np.ndarray  # (n_r,) bool
+    region_normal: np.ndarray  # (n_r, 3): plane normal (flat) or mean normal (curved)
+    region_offset: np.ndarray  # (n_r,): supporting-plane offset n·x = d (flat only)
+    region_area: np.ndarray  # (n_r,) [µm²]
+    clearance_edges: np.ndarray  # (n_e, 2, 3) segments [µm]
+
+
+def _check_positive(name: str, value: float, *, allow_zero: bool = False) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidRequestError(f"{name} must be a number, got {value!r}") from exc
+    ok = math.isfinite(value) and (value >= 0 if allow_zero else value > 0)
+    if not ok:
+        bound = ">= 0" if allow_zero else "> 0"
+        raise InvalidRequestError(f"{name} must be finite and {bound}, got {value!r}")
+    return value
+
+
+def sample_contacts(
+    obj: ObjectModel,
+    n_target: int | None,
+    rng: np.random.Generator,
+    *,
+    min_spacing: float | None = None,
+    edge_clearance: float | None = None,
+    flat_tolerance: float = DEFAULT_FLAT_TOLERANCE,
+    sharp_angle: float = DEFAULT_SHARP_ANGLE,
+    max_region_share: float = DEFAULT_MAX_REGION_SHARE,
+) -> ContactSet:
+    """Sample contact points where the tangent plane supports the object.
+
+    Parameters
+    ----------
+    obj : ObjectModel
+        The object; its mesh is in the object frame O [µm].
+    n_target : int or None
+        Number of points wanted; ``None`` means :data:`DEFAULT_N_CONTACTS` (44).
+    rng : numpy.random.Generator
+        Source of the random points on curved regions.
+    min_spacing : float, optional
+        Minimum distance between any two points [µm]; default
+        ``SPACING_FRACTION · obj.radius`` (0.10 R). Also the grid step on flat regions.
+    edge_clearance : float, optional
+        Points closer than this to a sharp edge or to the boundary of the supporting
+        surface are dropped [µm]; default ``CLEARANCE_FRACTION · obj.radius`` (0.04 R).
+    flat_tolerance : float
+        Largest angle [rad] between adjacent faces merged into one flat region.
+    sharp_angle : float
+        Dihedral angle [rad] above which an edge is sharp (kept clear of, and separating
+        curved regions). Must exceed the facet angle of tessellated curves.
+    max_region_share : float
+        Largest fraction of ``n_target`` one region takes while other regions can still
+        take points (keeps points off a single large face).
+
+    Returns
+    -------
+    ContactSet
+        ``n ≤ n_target`` points with outward unit normals, object frame. Fewer than
+        ``n_target`` points (see :attr:`ContactSet.shortfall`) means the object cannot
+        host more with this spacing and clearance.
+
+    Raises
+    ------
+    InvalidRequestError
+        If a parameter is out of range or ``rng`` is not a ``numpy.random.Generator``.
+    """
+    if not isinstance(obj, ObjectModel):
+        raise InvalidRequestError(f"obj must be an ObjectModel, got {type(obj).__name__}")
+    if not isinstance(rng, np.random.Generator):
+        raise InvalidRequestError(f"rng must be a numpy.random.Generator, got {type(rng)!r}")
+    if n_target is None:
+        n_target = DEFAULT_N_CONTACTS
+    if isinstance(n_target, bool) or not isinstance(n_target, (int, np.integer)):
+        raise InvalidRequestError(f"n_target must be an integer, got {n_target!r}")
+    n_target = int(n_target)
+    if not 1 <= n_target <= 10_000:
+        raise InvalidRequestError(f"n_target must be in 1..10000, got {n_target}")
+    radius = obj.radius
+    spacing = _check_positive(
+        "min_spacing", SPACING_FRACTION * radius if min_spacing is None else min_spacing
+    )
+    clearance = _check_positive(
+        "edge_clearance",
+        CLEARANCE_FRACTION * radius if edge_clearance is None else edge_clearance,
+        allow_zero=True,
+    )
+    sharp_angle = _check_positive("sharp_angle", sharp_angle)
+    if sharp_angle >= math.pi / 2:
+        raise InvalidRequestError(f"sharp_angle must be < π/2, got {sharp_angle!r}")
+    flat_tolerance = _check_positive("flat_tolerance", flat_tolerance)
+    if flat_tolerance > sharp_angle:
+        raise InvalidRequestError(
+            f"flat_tolerance ({flat_tolerance!r}) must not exceed sharp_angle ({sharp_angle!r})"
+        )
+    share = _check_positive("max_region_share", max_region_share)
+    if share > 1:
+        raise InvalidRequestError(f"max_region_share must be in (0, 1], got {share!r}")
+
+    mesh = obj.mesh
+    regions = analyse_surface(
+        mesh,
+        flat_tolerance=flat_tolerance,
+        sharp_angle=sharp_angle,
+        min_flat_width=2.0 * clearance,
+        support_tol=SUPPORT_TOL_FRACTION * radius,
+        plane_tol=PLANE_TOL_FRACTION * radius,
+    )
+    cand = _candidates(mesh, regions, spacing, clearance, rng)
+    chosen = _select(cand, regions, n_target, spacing, share, rng)
+
+    order = np.lexsort((chosen, cand.region[chosen]))  # group by region, keep pick order
+    chosen = chosen[order]
+    points = cand.points[chosen]
+    normals = cand.normals[chosen]
+    # Guard: the construction guarantees the tangent-plane property; keep it checked.
+    slack = _support_slack(points, normals, np.asarray(mesh.convex_hull.vertices))
+    keep = slack <= SUPPORT_TOL_FRACTION * radius
+    chosen, points, normals = chosen[keep], points[keep], normals[keep]
+    flat = regions.region_flat[cand.region[chosen]]
+    return ContactSet(
+        points=points,
+        normals=normals,
+        face_index=cand.face[chosen],
+        kind=np.where(flat, KIND_FLAT, KIND_CURVED),
+        region=cand.region[chosen],
+        n_target=n_target,
+        min_spacing=spacing,
+        edge_clearance=clearance,
+    )
+
+
+def _support_slack(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """``max_v n_i · (v − p_i)`` per point, shape (n,) [µm] (≤ 0: plane supports)."""
+    if len(points) == 0:
+        return np.zeros(0)
+    out = np.empty(len(points))
+    step = max(1, _CHUNK // max(1, len(vertices)))
+    for start in range(0, len(points), step):
+        sl = slice(start, start + step)
+        proj = normals[sl] @ vertices.T  # (chunk, n_v)
+        out[sl] = proj.max(axis=1) - np.einsum("ij,ij->i", normals[sl], points[sl])
+    return out
+
+
+def analyse_surface(
+    mesh: trimesh.Trimesh,
+    *,
+    flat_tolerance: float,
+    sharp_angle: float,
+    min_flat_width: float,
+    support_tol: float,
+    plane_tol: float,
+) -> _Regions:
+    """Find the supporting faces, group them into flat and curved regions.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+        Closed mesh in the object frame [µm].
+    flat_tolerance, sharp_angle : float
+        Coplanarity and sharp-edge angles [rad].
+    min_flat_width : float
+        Smallest ``2·area/perimeter`` of a flat region [µm]; narrower coplanar groups
+        (facets of tessellated curves) count as curved.
+    support_tol, plane_tol : float
+        Tangent-plane and flatness tolerances [µm].
+
+    Returns
+    -------
+    _Regions
+        Per-face support flags and region labels, per-region data, clearance edges.
+    """
+    face_normals = np.asarray(mesh.face_normals)
+    tri = np.asarray(mesh.triangles)
+    n_faces = len(face_normals)
+    hull_vertices = np.asarray(mesh.convex_hull.vertices)
+    supporting = _support_slack(tri[:, 0], face_normals, hull_vertices) <= support_tol
+
+    adjacency = np.asarray(mesh.face_adjacency)  # (n_a, 2) face pairs sharing an edge
+    angles = np.asarray(mesh.face_adjacency_angles)
+    adj_edges = np.asarray(mesh.face_adjacency_edges)  # (n_a, 2) vertex ids
+    both = supporting[adjacency[:, 0]] & supporting[adjacency[:, 1]]
+    face_area = np.asarray(mesh.area_faces)
+
+    # Flat regions: components of supporting faces joined across near-coplanar edges,
+    # then checked as a whole, because chains of small angles can bend a component.
+    flat_link = both & (angles < flat_tolerance)
+    _, comp = _components(n_faces, adjacency[flat_link])
+    comp = np.where(supporting, comp, -1)
+    is_flat_face = np.zeros(n_faces, dtype=bool)
+    flat_groups: list[tuple[np.ndarray, np.ndarray, float]] = []
+    vertices = np.asarray(mesh.vertices)
+    edge_length = np.linalg.norm(vertices[adj_edges[:, 0]] - vertices[adj_edges[:, 1]], axis=1)
+    for c in np.unique(comp[comp >= 0]):
+        faces = np.flatnonzero(comp == c)
+        normal = (face_normals[faces] * face_area[faces, None]).sum(axis=0)
+        norm = np.linalg.norm(normal)
+        if norm == 0:
+            continue
+        normal = normal / norm
+        if np.min(face_normals[faces] @ normal) < math.cos(flat_tolerance):
+            continue
+        offset = float(np.max(hull_vertices @ normal))
+        region_vertices = vertices[np.unique(mesh.faces[faces])]
+        if np.max(offset - region_vertices @ normal) > plane_tol:
+            continue
+        area = float(face_area[faces].sum())
+        perimeter = _group_perimeter(mesh, faces, edge_length, adjacency, comp, c)
+        if perimeter <= 0 or 2.0 * area / perimeter < min_flat_width:
+            continue
+        is_flat_face[faces] = True
+        flat_groups.append((faces, normal, offset))
+
+    # Curved regions: remaining supporting faces joined across non-sharp edges.
+    curved_face = supporting & ~is_flat_face
+    curved_link = (
+        curved_face[adjacency[:, 0]] & curved_face[adjacency[:, 1]] & (angles <= sharp_angle)
+    )
+    _, ccomp = _components(n_faces, adjacency[curved_link])
+
+    face_region = np.full(n_faces, -1, dtype=np.int64)
+    flat_groups.sort(key=lambda g: -float(face_area[g[0]].sum()))
+    normals_r, offsets_r, areas_r, flat_r = [], [], [], []
+    for faces, normal, offset in flat_groups:
+        face_region[faces] = len(areas_r)
+        normals_r.append(normal)
+        offsets_r.append(offset)
+        areas_r.append(float(face_area[faces].sum()))
+        flat_r.append(True)
+    curved_labels = np.unique(ccomp[curved_face])
+    curved_areas = np.array([face_area[curved_face & (ccomp == c)].sum() for c in curved_labels])
+    for c in curved_labels[np.argsort(-curved_areas, kind="stable")]:
+        faces = np.flatnonzero(curved_face & (ccomp == c))
+        face_region[faces] = len(areas_r)
+        mean = (face_normals[faces] * face_area[faces, None]).sum(axis=0)
+        norm = np.linalg.norm(mean)
+        normals_r.append(mean / norm if norm > 0 else mean)
+        offsets_r.append(np.nan)
+        areas_r.append(float(face_area[faces].sum()))
+        flat_r.append(False)
+
+    # Clearance edges: sharp creases, and where the tangent plane starts to cut the object.
+    support_change = supporting[adjacency[:, 0]] != supporting[adjacency[:, 1]]
+    clear = (angles > sharp_angle) | support_change
+    segments = vertices[adj_edges[clear]]
+    # Open or non-manifold edges (not in face_adjacency) would also be edges to keep off.
+    counts = np.bincount(mesh.edges_unique_inverse, minlength=len(mesh.edges_unique))
+    odd = np.asarray(mesh.edges_unique)[counts != 2]
+    if len(odd):
+        segments = np.concatenate([segments, vertices[odd]])
+
+    return _Regions(
+        supporting=supporting,
+        face_region=face_region,
+        region_flat=np.array(flat_r, dtype=bool),
+        region_normal=np.array(normals_r, dtype=np.float64).reshape(-1, 3),
+        region_offset=np.array(offsets_r, dtype=np.float64),
+        region_area=np.array(areas_r, dtype=np.float64),
+        clearance_edges=segments.reshape(-1, 2, 3),
+    )
+
+
+def _components(n: int, pairs: np.ndarray) -> tuple[int, np.ndarray]:
+    """Connected components of a graph on ``n`` nodes given as (m, 2) index pairs."""
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)
+
+
+def _group_perimeter(
+    mesh: trimesh.Trimesh,
+    faces: np.ndarray,
+    edge_length: np.ndarray,
+    adjacency: np.ndarray,
+    comp: np.ndarray,
+    label: int,
+) -> float:
+    """Perimeter of a face group [µm]: total edge length minus twice the internal edges."""
+    tri = np.asarray(mesh.triangles)[faces]
+    total = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2).sum()
+    internal = (comp[adjacency[:, 0]] == label) & (comp[adjacency[:, 1]] == label)
+    return float(total - 2.0 * edge_length[internal].sum())
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    points: np.ndarray  # (m, 3)
+    normals: np.ndarray  # (m, 3)
+    face: np.ndarray  # (m,)
+    region: np.ndarray  # (m,)
+    usable_area: np.ndarray  # (n_r,) [µm²] area left after the clearance filter
+
+
+def _candidates(
+    mesh: trimesh.Trimesh,
+    regions: _Regions,
+    spacing: float,
+    clearance: float,
+    rng: np.random.Generator,
+) -> _Candidates:
+    """Grid candidates on flat regions, random candidates on curved ones, edge-filtered."""
+    tri = np.asarray(mesh.triangles)
+    vertices = np.asarray(mesh.vertices)
+    mesh_faces = np.asarray(mesh.faces)
+    face_normals = np.asarray(mesh.face_normals)
+    face_area = np.asarray(mesh.area_faces)
+    pts, nrm, fcs, reg = [], [], [], []
+    usable = np.zeros(len(regions.region_area))
+    for r in range(len(regions.region_area)):
+        faces = np.flatnonzero(regions.face_region == r)
+        if regions.region_flat[r]:
+            # Grid of step min_spacing; regions narrower than the grid (chamfer strips)
+            # get a finer grid only when no coarse grid point clears the edges.
+            for refine in _GRID_REFINEMENTS:
+                p, f, cell = _grid_on_region(
+                    mesh_faces[faces],
+                    vertices,
+                    regions.region_normal[r],
+                    regions.region_offset[r],
+                    spacing / refine,
+                )
+                keep = _far_from_segments(p, regions.clearance_edges, clearance)
+                if keep.any():
+                    break
+            n = np.broadcast_to(regions.region_normal[r], p.shape)
+        else:
+            area = face_area[faces]
+            k = int(
+                np.clip(
+                    math.ceil(_CURVED_DENSITY * area.sum() / spacing**2),
+                    _MIN_CURVED_CANDIDATES,
+                    _MAX_CURVED_CANDIDATES,
+                )
+            )
+            p, f = _random_on_faces(tri[faces], area, k, rng)
+            n = face_normals[faces[f]]
+            cell = area.sum() / k
+            keep = _far_from_segments(p, regions.clearance_edges, clearance)
+        usable[r] = cell * np.count_nonzero(keep)
+        pts.append(p[keep])
+        nrm.append(n[keep])
+        fcs.append(faces[f[keep]])
+        reg.append(np.full(np.count_nonzero(keep), r, dtype=np.int64))
+    if not pts:
+        empty = np.zeros((0, 3))
+        return _Candidates(empty, empty, np.zeros(0, np.int64), np.zeros(0, np.int64), usable)
+    return _Candidates(
+        points=np.concatenate(pts),
+        normals=np.concatenate(nrm),
+        face=np.concatenate(fcs),
+        region=np.concatenate(reg),
+        usable_area=usable,
+    )
+
+
+def _plane_basis(
+    normal: np.ndarray, faces: np.ndarray, vertices: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """In-plane unit axes (u, v), u along the longest boundary edge of a face group.
+
+    ``faces`` (t, 3) are vertex indices into ``vertices`` (n_v, 3). Boundary edges (used
+    by one triangle of the group) give a rectangle's sides, where the longest triangle
+    edge would be its diagonal.
+    """
+    edges = np.sort(np.stack([faces, np.roll(faces, -1, axis=1)], axis=-1).reshape(-1, 2), 1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = unique[counts == 1] if np.any(counts == 1) else unique
+    vectors = vertices[boundary[:, 1]] - vertices[boundary[:, 0]]
+    vectors = vectors - np.outer(vectors @ normal, normal)
+    u = vectors[np.argmax(np.linalg.norm(vectors, axis=1))]
+    u = u / np.linalg.norm(u)
+    return u, np.cross(normal, u)
+
+
+def _grid_on_region(
+    faces: np.ndarray, vertices: np.ndarray, normal: np.ndarray, offset: float, spacing: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Square-grid points inside a flat region, on its supporting plane.
+
+    ``faces`` (t, 3) are the region's triangles as indices into ``vertices`` (n_v, 3) [µm].
+    Returns the points (m, 3) [µm], the index (m,) of the triangle (within ``faces``)
+    each lies in, and the grid cell area [µm²].
+    """
+    tri = vertices[faces]
+    u, v = _plane_basis(normal, faces, vertices)
+    tri2 = np.stack([tri @ u, tri @ v], axis=-1)  # (t, 3, 2)
+    lo = tri2.reshape(-1, 2).min(axis=0)
+    hi = tri2.reshape(-1, 2).max(axis=0)
+    e1, e2 = tri2[:, 1] - tri2[:, 0], tri2[:, 2] - tri2[:, 0]
+    cross = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]  # twice the signed triangle areas
+    area = 0.5 * np.abs(cross).sum()
+    if not area > 0:
+        return np.zeros((0, 3)), np.zeros(0, dtype=np.int64), 0.0
+    # Grid through the area centroid: symmetric faces get symmetric grids, and a strip
+    # gets a row along its centre line.
+    centroid = (np.abs(cross)[:, None] * tri2.mean(axis=1)).sum(axis=0) / (2.0 * area)
+    step = max(spacing, math.sqrt(area / _MAX_GRID_POINTS))
+    first = np.floor((lo - centroid) / step)
+    last = np.ceil((hi - centroid) / step)
+    gu, gv = np.meshgrid(
+        centroid[0] + step * np.arange(first[0], last[0] + 1),
+        centroid[1] + step * np.arange(first[1], last[1] + 1),
+    )
+    grid = np.column_stack([gu.ravel(), gv.ravel()])
+    face = _locate_in_triangles(grid, tri2)
+    inside = face >= 0
+    grid, face = grid[inside], face[inside]
+    points = offset * normal + np.outer(grid[:, 0], u) + np.outer(grid[:, 1], v)
+    return points, face, step * step
+
+
+def _locate_in_triangles(pts: np.ndarray, tri2: np.ndarray) -> np.ndarray:
+    """Index of a 2-D triangle containing each point, or -1; shapes (m, 2), (t, 3, 2)."""
+    out = np.full(len(pts), -1, dtype=np.int64)
+    a, b, c = tri2[:, 0], tri2[:, 1], tri2[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (c[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1])
+    good = np.abs(det) > 0
+    a, b, c, det = a[good], b[good], c[good], det[good]
+    ids = np.flatnonzero(good)
+    if len(ids) == 0:
+        return out
+    step = max(1, _CHUNK // len(ids))
+    eps = 1e-9
+    for start in range(0, len(pts), step):
+        p = pts[start : start + step, None, :]  # (chunk, 1, 2)
+        l1 = (
+            (b[:, 1] - c[:, 1]) * (p[..., 0] - c[:, 0])
+            + (c[:, 0] - b[:, 0]) * (p[..., 1] - c[:, 1])
+        ) / det
+        l2 = (
+            (c[:, 1] - a[:, 1]) * (p[..., 0] - c[:, 0])
+            + (a[:, 0] - c[:, 0]) * (p[..., 1] - c[:, 1])
+        ) / det
+        inside = (l1 >= -eps) & (l2 >= -eps) & (1.0 - l1 - l2 >= -eps)
+        hit = inside.any(axis=1)
+        out[start : start + step][hit] = ids[np.argmax(inside[hit], axis=1)]
+    return out
+
+
+def _random_on_faces(
+    tri: np.ndarray, area: np.ndarray, k: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """``k`` points uniform by area on triangles (t, 3, 3); returns points and triangle ids."""
+    face = rng.choice(len(tri), size=k, p=area / area.sum())
+    r1, r2 = rng.random(k), rng.random(k)
+    s = np.sqrt(r1)
+    w = np.column_stack([1.0 - s, s * (1.0 - r2), s * r2])
+    return np.einsum("kj,kjd->kd", w, tri[face]), face
+
+
+def _far_from_segments(points: np.ndarray, segments: np.ndarray, clearance: float) -> np.ndarray:
+    """Mask (m,) of points at distance ≥ ``clearance`` from every segment (e, 2, 3)."""
+    keep = np.ones(len(points), dtype=bool)
+    if clearance <= 0 or len(segments) == 0 or len(points) == 0:
+        return keep
+    # Cut long segments into pieces no longer than the clearance, so a k-d tree on piece
+    # midpoints finds every piece that can be within reach of a point.
+    a, b = segments[:, 0], segments[:, 1]
+    length = np.linalg.norm(b - a, axis=1)
+    pieces = np.maximum(1, np.ceil(length / clearance).astype(int))
+    seg = np.repeat(np.arange(len(segments)), pieces)
+    first = np.cumsum(pieces) - pieces
+    t0 = (np.arange(len(seg)) - np.repeat(first, pieces)) / np.repeat(pieces, pieces)
+    t1 = t0 + 1.0 / np.repeat(pieces, pieces)
+    pa = a[seg] + t0[:, None] * (b - a)[seg]
+    pb = a[seg] + t1[:, None] * (b - a)[seg]
+    half = 0.5 * np.linalg.norm(pb - pa, axis=1).max()
+    tree = cKDTree(0.5 * (pa + pb))
+    near = tree.query_ball_point(points, r=clearance + half)
+    lens = np.fromiter((len(x) for x in near), dtype=np.int64, count=len(near))
+    if lens.sum() == 0:
+        return keep
+    pi = np.repeat(np.arange(len(points)), lens)
+    si = np.concatenate([np.asarray(x, dtype=np.int64) for x in near if len(x)])
+    d = _point_segment_distance(points[pi], pa[si], pb[si])
+    too_close = np.zeros(len(points), dtype=bool)
+    np.logical_or.at(too_close, pi, d < clearance)
+    return ~too_close
+
+
+def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (m,) from points p to segments [a, b], all shapes (m, 3)."""
+    ab = b - a
+    denom = np.einsum("ij,ij->i", ab, ab)
+    t = np.einsum("ij,ij->i", p - a, ab) / np.where(denom > 0, denom, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
+
+
+def _coverage_regions(regions: _Regions, has_cand: np.ndarray, n_target: int) -> np.ndarray:
+    """Regions that get a first point.
+
+    All regions with candidates if there are at most ``n_target``; otherwise
+    ``n_target // 2`` of them with spread-out normals, so the rest of the points still
+    follow the areas.
+    """
+    ids = np.flatnonzero(has_cand)
+    if len(ids) <= n_target:
+        return ids
+    k = max(1, n_target // 2)
+    normals = regions.region_normal[ids]
+    chosen = [int(np.argmax(regions.region_area[ids]))]
+    # Farthest-point order on the sphere of region normals, from the largest region.
+    best = normals @ normals[chosen[0]]
+    for _ in range(k - 1):
+        nxt = int(np.argmin(best))
+        chosen.append(nxt)
+        best = np.maximum(best, normals @ normals[nxt])
+    return ids[np.array(chosen)]
+
+
+def _select(
+    cand: _Candidates,
+    regions: _Regions,
+    n_target: int,
+    spacing: float,
+    share: float,
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """Pick up to ``n_target`` candidate indices (see the module docstring, stage 4)."""
+    n_regions = len(regions.region_area)
+    m = len(cand.points)
+    valid = np.ones(m, dtype=bool)
+    # Dart-throwing order for curved regions; grid order is irrelevant for flat ones.
+    order = rng.permutation(m)
+    rank = np.empty(m, dtype=np.int64)
+    rank[order] = np.arange(m)
+    mindist = np.full(m, np.inf)  # distance of each candidate to the chosen points
+    chosen: list[int] = []
+    seats = np.zeros(n_regions, dtype=np.int64)
+    weight = cand.usable_area
+    cap = max(1, math.ceil(share * n_target))
+
+    def open_regions() -> np.ndarray:
+        return np.bincount(cand.region[valid], minlength=n_regions) > 0
+
+    def place(r: int) -> None:
+        idx = np.flatnonzero(valid & (cand.region == r))
+        if regions.region_flat[r]:
+            if seats[r] == 0:
+                centroid = cand.points[idx].mean(axis=0)
+                pick = idx[np.argmin(np.linalg.norm(cand.points[idx] - centroid, axis=1))]
+            else:
+                pick = idx[np.argmax(mindist[idx])]
+        else:
+            pick = idx[np.argmin(rank[idx])]
+        chosen.append(int(pick))
+        seats[r] += 1
+        d = np.linalg.norm(cand.points - cand.points[pick], axis=1)
+        np.minimum(mindist, d, out=mindist)
+        valid[d < spacing] = False
+        valid[pick] = False
+
+    has_cand = open_regions()
+    first = _coverage_regions(regions, has_cand, n_target)
+    # Small regions first: their few candidates are the easiest to crowd out.
+    for r in first[np.argsort(weight[first], kind="stable")]:
+        if len(chosen) >= n_target:
+            break
+        if open_regions()[r]:
+            place(int(r))
+    for limit in (cap, n_target):
+        while len(chosen) < n_target:
+            avail = open_regions() & (seats < limit)
+            if not avail.any():
+                break
+            # Sainte-Laguë: next point to the region with the most area per point.
+            priority = np.where(avail, weight / (2.0 * seats + 1.0), -np.inf)
+            place(int(np.argmax(priority)))
+    return np.array(chosen, dtype=np.int64)

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Run the project's checks: set up (scripts/setup.sh), lint (ruff check, ruff format
+# --check), then the test suite (pytest, tests/). Exits non-zero when any of them fails;
+# all of them run, so one report shows every problem. Extra arguments go to pytest,
+# e.g. `scripts/test.sh -m "not slow"` or `scripts/test.sh tests/test_foundation_colcon.py`.
+set -euo pipefail
+
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$repo"
+bash scripts/setup.sh
+
+# DDS isolation: this run gets its own ROS domain (valid ids are 0..101; 0 is everyone's
+# default) and discovers peers on this machine only.
+export ROS_DOMAIN_ID=$(($$ % 101 + 1))
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+# A missing ROS stack is an error here, not a skip (tests/conftest.py).
+export PROBE_REQUIRE_ROS=1
+# Plots render off-screen.
+export MPLBACKEND=Agg
+echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID ROS_AUTOMATIC_DISCOVERY_RANGE=$ROS_AUTOMATIC_DISCOVERY_RANGE"
+
+status=0
+echo "[test] ruff check"
+.venv/bin/ruff check . || status=1
+echo "[test] ruff format --check"
+.venv/bin/ruff format --check . || status=1
+echo "[test] pytest"
+# pytest exits 5 when it collected no test: that is a failure too.
+.venv/bin/python -m pytest "$@" || status=1
+
+if [[ $status -ne 0 ]]; then
+    echo "[test] FAILED (see above)" >&2
+fi
+exit "$status"

@@ -1,0 +1,272 @@
+"""Shared fixtures: DDS isolation, a private rclpy context, helper processes.
+
+DDS isolation: every test run talks on its own ROS domain, over localhost only. The
+variables are taken from the environment when set (``scripts/test.sh`` sets them), else
+derived here from the PID, so that a bare ``pytest`` is isolated too. Child processes
+started with :func:`python_process` inherit the same values.
+
+ROS tests skip cleanly when rclpy (or the built ``probe_msgs``) is missing, so the pure-core
+tests run anywhere; with ``PROBE_REQUIRE_ROS=1`` (set by ``scripts/test.sh``) a missing ROS
+stack is an error instead of a skip.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import pytest
+
+# The independent plan checker (tests/plan_checker.py) provides the `plan_checker` fixture.
+pytest_plugins = ("plan_checker",)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+# Valid ROS domain ids on Linux with the default port mapping are 0..101; 0 is everyone's
+# default, so a run picks one in 1..101.
+os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 101 + 1))
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+
+
+def dds_env(extra: dict[str, str] | None = None) -> dict[str, str]:
+    """Return a copy of the environment with this run's DDS isolation variables.
+
+    Parameters
+    ----------
+    extra : dict of str to str, optional
+        Variables to add or override.
+
+    Returns
+    -------
+    dict of str to str
+        ``os.environ`` plus ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE``.
+    """
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = os.environ["ROS_DOMAIN_ID"]
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"]
+    # Child output must reach the log files as it happens, not at exit.
+    env["PYTHONUNBUFFERED"] = "1"
+    if extra:
+        env.update(extra)
+    return env
+
+
+def require_module(name: str) -> ModuleType:
+    """Import ``name``, or skip the test when it is missing (fail under PROBE_REQUIRE_ROS=1).
+
+    Parameters
+    ----------
+    name : str
+        Dotted module name, e.g. ``"rclpy"`` or ``"probe_msgs.srv"``.
+
+    Returns
+    -------
+    module
+        The imported module.
+    """
+    if os.environ.get("PROBE_REQUIRE_ROS") == "1":
+        return importlib.import_module(name)
+    # ImportError too, not only ModuleNotFoundError: a half-installed ROS (a missing shared
+    # library) is "no ROS here" as well.
+    return pytest.importorskip(
+        name, reason=f"{name} is not importable (run scripts/setup.sh)", exc_type=ImportError
+    )
+
+
+@pytest.fixture
+def ros_import() -> Callable[[str], ModuleType]:
+    """Return :func:`require_module`: ``ros_import("probe_msgs.srv")`` imports or skips."""
+    return require_module
+
+
+@dataclass
+class RosTestContext:
+    """A private rclpy context with a single-threaded executor bound to it.
+
+    Attributes
+    ----------
+    rclpy : module
+        The rclpy module.
+    context : rclpy.context.Context
+        The private context (initialised).
+    executor : rclpy.executors.SingleThreadedExecutor
+        Executor bound to ``context``; nodes made with :meth:`create_node` are added to it.
+    nodes : list of rclpy.node.Node
+        Nodes made with :meth:`create_node`, destroyed at teardown.
+    """
+
+    rclpy: Any
+    context: Any
+    executor: Any
+    nodes: list[Any] = field(default_factory=list)
+
+    def create_node(self, name: str, **kwargs: Any) -> Any:
+        """Create a node in the private context and add it to the executor.
+
+        Parameters
+        ----------
+        name : str
+            Node name.
+        **kwargs
+            Passed to ``rclpy.node.Node``.
+
+        Returns
+        -------
+        rclpy.node.Node
+            The node; destroyed at teardown.
+        """
+        from rclpy.node import Node
+
+        node = Node(name, context=self.context, **kwargs)
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def wait_for(
+        self, condition: Callable[[], bool], timeout: float, message: str = "condition"
+    ) -> None:
+        """Spin the executor until ``condition()`` is true.
+
+        Parameters
+        ----------
+        condition : callable returning bool
+            Checked after every spin.
+        timeout : float
+            Time limit [s].
+        message : str
+            What is awaited, for the failure message.
+
+        Raises
+        ------
+        TimeoutError
+            When ``condition()`` is still false after ``timeout`` seconds.
+        """
+        wait_for(condition, timeout, executor=self.executor, message=message)
+
+
+def wait_for(
+    condition: Callable[[], bool],
+    timeout: float,
+    *,
+    executor: Any | None = None,
+    message: str = "condition",
+    period: float = 0.05,
+) -> None:
+    """Wait until ``condition()`` is true, spinning ``executor`` meanwhile.
+
+    Parameters
+    ----------
+    condition : callable returning bool
+        Checked after every spin (or poll).
+    timeout : float
+        Time limit [s].
+    executor : rclpy executor, optional
+        Spun with ``spin_once(timeout_sec=period)`` while waiting, so callbacks run and the
+        wait ends as soon as work arrives. Without one, the condition is polled every
+        ``period`` seconds (for conditions on processes or files).
+    message : str
+        What is awaited, for the failure message.
+    period : float
+        Longest pause between two checks [s].
+
+    Raises
+    ------
+    TimeoutError
+        When ``condition()`` is still false after ``timeout`` seconds.
+    """
+    deadline = time.monotonic() + timeout
+    while not condition():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            raise TimeoutError(f"timed out after {timeout:.1f} s waiting for {message}")
+        if executor is not None:
+            executor.spin_once(timeout_sec=min(period, remaining))
+        else:
+            time.sleep(min(period, remaining))
+
+
+@pytest.fixture
+def ros_context() -> Iterator[RosTestContext]:
+    """Yield a :class:`RosTestContext`; shut down its nodes, executor and context after."""
+    rclpy = require_module("rclpy")
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    ros = RosTestContext(rclpy=rclpy, context=context, executor=executor)
+    try:
+        yield ros
+    finally:
+        executor.shutdown()
+        for node in ros.nodes:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+@dataclass
+class ChildProcess:
+    """A Python subprocess started by :func:`python_process`, its output kept in a file."""
+
+    popen: subprocess.Popen[bytes]
+    log_path: Path
+
+    def output(self) -> str:
+        """Return what the process wrote to stdout and stderr so far."""
+        return self.log_path.read_text(encoding="utf-8", errors="replace")
+
+    def alive(self) -> bool:
+        """Return True while the process runs."""
+        return self.popen.poll() is None
+
+
+@pytest.fixture
+def python_process(tmp_path: Path) -> Iterator[Callable[..., ChildProcess]]:
+    """Yield ``start(args, env=None, cwd=None)`` that runs ``sys.executable *args``.
+
+    The child gets this run's DDS isolation (:func:`dds_env`) and writes stdout and stderr
+    to a log file (read it with ``.output()``; pipes could fill and block it). Every child
+    still running at teardown is terminated, then killed.
+    """
+    children: list[ChildProcess] = []
+
+    def start(
+        args: Sequence[str],
+        env: dict[str, str] | None = None,
+        cwd: Path | None = None,
+    ) -> ChildProcess:
+        log_path = tmp_path / f"child-{len(children)}.log"
+        with log_path.open("wb") as log:
+            popen = subprocess.Popen(
+                [sys.executable, *args],
+                env=dds_env(env),
+                cwd=cwd or REPO_ROOT,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+            )
+        child = ChildProcess(popen=popen, log_path=log_path)
+        children.append(child)
+        return child
+
+    try:
+        yield start
+    finally:
+        for child in children:
+            if child.alive():
+                child.popen.terminate()
+        for child in children:
+            try:
+                child.popen.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                child.popen.kill()
+                child.popen.wait(timeout=5)

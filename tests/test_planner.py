@@ -1,0 +1,214 @@
+"""The planner end to end on a bundled object at paper defaults.
+
+Every plan is re-simulated by the independent checker (``plan_checker``); every cost is
+compared with plain Dijkstra on the same explicit query graph.
+"""
+
+import json
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from probe_planner.core import graph as graph_mod
+from probe_planner.core.errors import IneligibleGraspError, NoPathError
+from probe_planner.core.objects import load_bundled
+from probe_planner.core.params import PlannerParams
+from probe_planner.core.plan import StepKind, plan_to_json
+from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.probes import default_probe_set
+from probe_planner.core.search import dijkstra_reference
+
+
+@pytest.fixture(scope="module")
+def cache_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("graph-cache")
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["no-adhesion", "adhesion"])
+def planner(request, cache_dir):
+    params = PlannerParams(adhesion=request.param)
+    return Planner(load_bundled("bracket"), default_probe_set(), params, cache_dir=cache_dir)
+
+
+def _random_requests(seed: int, n: int):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        qs = Rotation.random(random_state=rng).as_quat()
+        qg = Rotation.random(random_state=rng).as_quat()
+        yield PlanRequest(tuple(qs), tuple(qg))
+
+
+def test_random_queries_are_optimal_and_pass_the_checker(planner, plan_checker):
+    planned = 0
+    for req in _random_requests(seed=7, n=8):
+        try:
+            plan = planner.plan(req)
+        except NoPathError:
+            with pytest.raises(NoPathError):
+                dijkstra_reference(planner.build_query(req).graph)
+            continue
+        planned += 1
+        ref_cost, _ = dijkstra_reference(planner.build_query(req).graph)
+        assert plan.cost_total == pytest.approx(ref_cost, abs=1e-9)
+        assert plan.stats["search_cost"] == pytest.approx(ref_cost, abs=1e-9)
+        report = plan_checker(json.loads(plan_to_json(plan)))
+        assert report["rotation_samples"] > 0 or plan.cost_rotation == 0
+    assert planned >= 5
+
+
+def test_given_start_grasp_is_kept(planner, plan_checker):
+    for req in _random_requests(seed=3, n=10):
+        try:
+            free_choice = planner.plan(req)
+        except NoPathError:
+            continue
+        grasp = free_choice.start_grasp.contacts
+        plan = planner.plan(
+            PlanRequest(req.start_orientation, req.goal_orientation, start_grasp=grasp)
+        )
+        assert plan.start_grasp.contacts == grasp
+        # The free choice was optimal over all start grasps, so imposing it costs the same.
+        assert plan.cost_total == pytest.approx(free_choice.cost_total, abs=1e-9)
+        plan_checker(json.loads(plan_to_json(plan)))
+        return
+    pytest.fail("no random query had a plan")
+
+
+def test_ineligible_start_grasp_is_refused_with_the_reason(planner):
+    q = (0.0, 0.0, 0.0, 1.0)
+    with pytest.raises(IneligibleGraspError, match="exactly three probes"):
+        planner.plan(PlanRequest(q, q, start_grasp=(1, 2, 3, 4)))
+    with pytest.raises(IneligibleGraspError, match="unknown contact"):
+        planner.plan(PlanRequest(q, q, start_grasp=(1, 2, 999, 0)))
+    # A triple that is not force closure: find one in the stability table.
+    table = planner.cell.stability
+    bad = table.triples[np.flatnonzero(~table.is_fc)[0]] + 1
+    with pytest.raises(IneligibleGraspError, match="not a force-closure grasp"):
+        planner.plan(PlanRequest(q, q, start_grasp=(int(bad[0]), int(bad[1]), int(bad[2]), 0)))
+
+
+def test_same_start_and_goal_needs_no_motion(planner):
+    q = tuple(Rotation.from_rotvec([0.1, 0.2, 0.3]).as_quat())
+    plan = planner.plan(PlanRequest(q, q))
+    assert plan.steps == ()
+    assert plan.cost_total == 0.0
+
+
+def test_translation_is_appended_and_checked(planner, plan_checker):
+    q = (0.0, 0.0, 0.0, 1.0)
+    goal = tuple(Rotation.from_rotvec([0.0, 0.0, 0.4]).as_quat())
+    plan = planner.plan(
+        PlanRequest(q, goal, start_position=(10.0, 0.0, 0.0), goal_position=(10.0, 50.0, -20.0))
+    )
+    assert plan.steps[-1].kind is StepKind.TRANSLATE
+    assert plan.steps[-1].delta == (0.0, 50.0, -20.0)
+    plan_checker(json.loads(plan_to_json(plan)))
+
+
+def test_cached_graph_reloads_identically(planner, cache_dir):
+    again = Planner(planner.obj, planner.probes, planner.params, cache_dir=cache_dir)
+    assert again.graph.stats.from_cache
+    assert again.graph.stats.nodes == planner.graph.stats.nodes
+    assert (again.graph.adjacency != planner.graph.adjacency).nnz == 0
+    np.testing.assert_array_equal(again.graph.node_grasp, planner.graph.node_grasp)
+
+
+def _one_step_doc(planner, q_before, q_after, grasp_row):
+    """A probe-plan/1 document holding one rotation along a graph edge."""
+    req = PlanRequest(tuple(q_before), tuple(q_after))
+    step = planner._rotate_step(np.asarray(q_before), np.asarray(q_after), grasp_row,
+                                req.start_position)
+    doc = json.loads(plan_to_json(planner.plan(PlanRequest(tuple(q_before), tuple(q_before)))))
+    doc["start"]["grasp"] = step.grasp.to_list()
+    doc["goal"]["orientation"] = list(step.orientation_after)
+    doc["steps"] = [{
+        "kind": "rotate", "grasp": step.grasp.to_list(), "axis": list(step.axis_world),
+        "angle": step.angle, "orientation_before": list(step.orientation_before),
+        "orientation_after": list(step.orientation_after),
+    }]
+    doc["cost"] = {"rotation": step.angle, "gait": 0.0, "total": step.angle}
+    return doc
+
+
+def test_sampled_rotation_edges_pass_the_checker(planner, plan_checker):
+    g = planner.graph
+    coo = g.adjacency.tocoo()
+    rot = np.flatnonzero(g.node_orient[coo.row] != g.node_orient[coo.col])
+    rng = np.random.default_rng(0)
+    quats = g.orientations.quaternions
+    for e in rng.choice(rot, size=25, replace=False):
+        u, v = coo.row[e], coo.col[e]
+        assert g.node_grasp[u] == g.node_grasp[v]
+        doc = _one_step_doc(planner, quats[g.node_orient[u]], quats[g.node_orient[v]],
+                            int(g.node_grasp[u]))
+        plan_checker(doc)
+
+
+def test_adhesion_only_removes_gait_edges(cache_dir):
+    obj, probes = load_bundled("bracket"), default_probe_set()
+    free = Planner(obj, probes, PlannerParams(adhesion=False), cache_dir=cache_dir).graph
+    adh = Planner(obj, probes, PlannerParams(adhesion=True), cache_dir=cache_dir).graph
+    assert free.stats.nodes == adh.stats.nodes
+    assert free.stats.rotation_edges == adh.stats.rotation_edges
+    assert adh.stats.gait_edges < free.stats.gait_edges
+    # Every adhesion gait edge is also a gait edge without adhesion.
+    diff = adh.adjacency.astype(bool).astype(int) - free.adjacency.astype(bool).astype(int)
+    assert diff.max() <= 0
+
+
+def test_gait_pairs_match_brute_force(planner):
+    """Vectorised gait enumeration vs a direct double loop over nodes of one orientation."""
+    g, cell, cat = planner.graph, planner.cell, planner.catalogue
+    o = int(np.bincount(g.node_orient).argmax())
+    rows = g.node_grasp[g.node_orient == o].astype(np.int64)[:300]
+    free = graph_mod.cones_free_static(cell, g.orientations.matrices[o : o + 1])
+    src, dst = graph_mod.gait_pairs(cell, cat, np.zeros(len(rows), int), rows, free)
+    got = set(zip(src.tolist(), dst.tolist(), strict=True))
+    expected = set()
+    contacts = cat.contacts[rows].astype(int)
+    for a in range(len(rows)):
+        for b in range(len(rows)):
+            ga, gb = contacts[a], contacts[b]
+            changed = np.flatnonzero(ga != gb)
+            if len(changed) != 2:
+                continue
+            attach = [k for k in changed if ga[k] == 0]
+            detach = [k for k in changed if gb[k] == 0]
+            if len(attach) != 1 or len(detach) != 1:
+                continue
+            p, q = attach[0], detach[0]
+            if gb[p] == ga[q]:
+                continue
+            lo, hi = (p, q) if p < q else (q, p)
+            c_lo, c_hi = (gb[p], ga[q]) if p < q else (ga[q], gb[p])
+            if not free[0, graph_mod.PAIR_CODE[lo, hi], c_lo - 1, c_hi - 1]:
+                continue
+            if cell.pulloff is not None and not cell.pulloff[cat.triple[rows[b]], ga[q] - 1]:
+                continue
+            expected.add((a, b))
+    assert got == expected
+    assert len(expected) > 0
+
+
+def test_eligibility_matches_a_per_grasp_loop(planner):
+    from probe_planner.core.collision import cones_intersect
+
+    cell, cat = planner.cell, planner.catalogue
+    R = Rotation.from_rotvec([0.3, -0.5, 0.2]).as_matrix()
+    got = set(planner.eligible_at(Rotation.from_matrix(R).as_quat()).tolist())
+    rng = np.random.default_rng(1)
+    for row in rng.choice(len(cat), size=3000, replace=False):
+        c = cat.contacts[row]
+        active = [k for k in range(4) if c[k]]
+        ok = all(
+            cell.axes_world[k] @ (R @ cell.normals_object[c[k] - 1]) >= np.sin(cell.phi_l[k])
+            for k in active
+        )
+        for i, ka in enumerate(active):
+            for kb in active[i + 1 :]:
+                d = R @ (cell.points_object[c[kb] - 1] - cell.points_object[c[ka] - 1])
+                ha = cell.collision_half_angles
+                ok &= not bool(cones_intersect(d, cell.axes_world[ka], cell.axes_world[kb],
+                                               ha[ka], ha[kb]))
+        assert (row in got) == ok, (row, c)
