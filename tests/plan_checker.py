@@ -63,8 +63,7 @@ def force_closure_lp(points, normals, mu, scale) -> bool:
     G = _wrench_matrix(points, normals, mu, scale)
     if np.linalg.matrix_rank(G, tol=1e-9) < 6:
         return False
-    res = linprog(np.zeros(G.shape[1]), A_eq=G, b_eq=np.zeros(6), bounds=(1, None),
-                  method="highs")
+    res = linprog(np.zeros(G.shape[1]), A_eq=G, b_eq=np.zeros(6), bounds=(1, None), method="highs")
     return res.status == 0
 
 
@@ -75,8 +74,15 @@ def pulloff_lp(points, normals, p_det, n_det, mu, f_max, f_po, scale) -> bool:
     w = np.hstack([f, np.cross(p_det, f) / scale])
     m = len(points)
     A_ub = np.kron(np.eye(m), np.ones((1, SIDES)))
-    res = linprog(np.zeros(G.shape[1]), A_ub=A_ub, b_ub=np.full(m, f_max * (1 + 1e-9)),
-                  A_eq=G, b_eq=-w, bounds=(0, None), method="highs")
+    res = linprog(
+        np.zeros(G.shape[1]),
+        A_ub=A_ub,
+        b_ub=np.full(m, f_max * (1 + 1e-9)),
+        A_eq=G,
+        b_eq=-w,
+        bounds=(0, None),
+        method="highs",
+    )
     return res.status == 0
 
 
@@ -147,8 +153,7 @@ def check_plan(doc: dict) -> dict:
         for i, ka in enumerate(active):
             for kb in active[i + 1 :]:
                 report["cone_checks"] += 1
-                if cones_collide_sampled(tips[ka], axes[ka], tips[kb], axes[kb],
-                                         coll_half, length):
+                if cones_collide_sampled(tips[ka], axes[ka], tips[kb], axes[kb], coll_half, length):
                     raise PlanCheckError(f"{where}: cones of probes {ka + 1} and {kb + 1} meet")
 
     def check_fc(grasp, where):
@@ -220,13 +225,18 @@ def check_plan(doc: dict) -> dict:
         else:
             raise PlanCheckError(f"{where}: unknown kind")
     if _angle_between(q, doc["goal"]["orientation"]) > 1e-9:
-        raise PlanCheckError(f"plan ends {_angle_between(q, doc['goal']['orientation']):.3g} "
-                             "rad away from the goal orientation")
+        raise PlanCheckError(
+            f"plan ends {_angle_between(q, doc['goal']['orientation']):.3g} "
+            "rad away from the goal orientation"
+        )
     if np.linalg.norm(c - np.asarray(doc["goal"]["position"], dtype=float)) > 1e-6:
         raise PlanCheckError("plan does not end at the goal position")
     cost = doc["cost"]
-    for key, value in (("rotation", cost_rot), ("gait", cost_gait),
-                       ("total", cost_rot + cost_gait)):
+    for key, value in (
+        ("rotation", cost_rot),
+        ("gait", cost_gait),
+        ("total", cost_rot + cost_gait),
+    ):
         if abs(cost[key] - value) > 1e-9 * max(1.0, value):
             raise PlanCheckError(f"cost.{key} = {cost[key]} but the steps add up to {value}")
     return report

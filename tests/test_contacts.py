@@ -49,7 +49,9 @@ def _solid(tmp_path, mesh: trimesh.Trimesh, name: str):
 def _tangent_slack(obj, contacts) -> np.ndarray:
     """max over ALL mesh vertices of n·(v − p), per contact [µm]."""
     v = np.asarray(obj.vertices)
-    return np.max(contacts.normals @ v.T - np.sum(contacts.normals * contacts.points, 1)[:, None], 1)
+    return np.max(
+        contacts.normals @ v.T - np.sum(contacts.normals * contacts.points, 1)[:, None], 1
+    )
 
 
 def _clearance_edges(obj, sharp_angle=DEFAULT_SHARP_ANGLE) -> np.ndarray:

@@ -180,7 +180,7 @@ def test_empty_file(tmp_path, suffix):
 def test_text_garbage(tmp_path, suffix):
     path = tmp_path / f"garbage{suffix}"
     path.write_text("this is not a mesh at all\n" * 20)
-    with pytest.raises(MeshError, match="cannot parse|no triangle geometry|not a triangle mesh"):
+    with pytest.raises(MeshError, match=r"cannot parse|no triangle geometry|not a triangle mesh"):
         load_object(path)
 
 

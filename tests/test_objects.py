@@ -150,7 +150,12 @@ def objects_dir(tmp_path):
 
 @pytest.mark.parametrize(
     ("request_name", "expected"),
-    [("widget.ply", "widget"), ("widget", "widget"), ("sub/part.ply", "part"), ("sub/part", "part")],
+    [
+        ("widget.ply", "widget"),
+        ("widget", "widget"),
+        ("sub/part.ply", "part"),
+        ("sub/part", "part"),
+    ],
 )
 def test_resolve_inside_objects_dir(objects_dir, request_name, expected):
     obj = resolve_object(request_name, objects_dir=objects_dir)

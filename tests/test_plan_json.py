@@ -67,15 +67,28 @@ def test_required_keys_of_the_design_are_present():
     assert doc["format"] == "probe-plan/1"
     assert set(doc["object"]) >= {"name", "mesh", "center"}
     assert set(doc["params"]) >= {
-        "half_angle", "margin", "mu", "f_max", "f_pulloff", "gait_cost", "adhesion",
-        "sampling", "generations", "theta_samp",
+        "half_angle",
+        "margin",
+        "mu",
+        "f_max",
+        "f_pulloff",
+        "gait_cost",
+        "adhesion",
+        "sampling",
+        "generations",
+        "theta_samp",
     }
     assert [p["id"] for p in doc["probes"]] == [1, 2, 3, 4]
     assert set(doc["probes"][0]) >= {"id", "axis", "half_angle", "length"}
     assert doc["contacts"][0]["id"] == 1
     assert [s["kind"] for s in doc["steps"]] == ["rotate", "gait", "translate"]
-    assert set(doc["steps"][0]) >= {"grasp", "axis", "angle", "orientation_before",
-                                    "orientation_after"}
+    assert set(doc["steps"][0]) >= {
+        "grasp",
+        "axis",
+        "angle",
+        "orientation_before",
+        "orientation_after",
+    }
     assert set(doc["steps"][1]) >= {"orientation", "grasp_before", "grasp_after", "forces"}
     assert doc["steps"][1]["forces"][1] is None
     assert doc["cost"]["total"] == pytest.approx(0.5 + math.pi)

@@ -117,16 +117,22 @@ def test_cached_graph_reloads_identically(planner, cache_dir):
 def _one_step_doc(planner, q_before, q_after, grasp_row):
     """A probe-plan/1 document holding one rotation along a graph edge."""
     req = PlanRequest(tuple(q_before), tuple(q_after))
-    step = planner._rotate_step(np.asarray(q_before), np.asarray(q_after), grasp_row,
-                                req.start_position)
+    step = planner._rotate_step(
+        np.asarray(q_before), np.asarray(q_after), grasp_row, req.start_position
+    )
     doc = json.loads(plan_to_json(planner.plan(PlanRequest(tuple(q_before), tuple(q_before)))))
     doc["start"]["grasp"] = step.grasp.to_list()
     doc["goal"]["orientation"] = list(step.orientation_after)
-    doc["steps"] = [{
-        "kind": "rotate", "grasp": step.grasp.to_list(), "axis": list(step.axis_world),
-        "angle": step.angle, "orientation_before": list(step.orientation_before),
-        "orientation_after": list(step.orientation_after),
-    }]
+    doc["steps"] = [
+        {
+            "kind": "rotate",
+            "grasp": step.grasp.to_list(),
+            "axis": list(step.axis_world),
+            "angle": step.angle,
+            "orientation_before": list(step.orientation_before),
+            "orientation_after": list(step.orientation_after),
+        }
+    ]
     doc["cost"] = {"rotation": step.angle, "gait": 0.0, "total": step.angle}
     return doc
 
@@ -140,8 +146,9 @@ def test_sampled_rotation_edges_pass_the_checker(planner, plan_checker):
     for e in rng.choice(rot, size=25, replace=False):
         u, v = coo.row[e], coo.col[e]
         assert g.node_grasp[u] == g.node_grasp[v]
-        doc = _one_step_doc(planner, quats[g.node_orient[u]], quats[g.node_orient[v]],
-                            int(g.node_grasp[u]))
+        doc = _one_step_doc(
+            planner, quats[g.node_orient[u]], quats[g.node_orient[v]], int(g.node_grasp[u])
+        )
         plan_checker(doc)
 
 
@@ -209,6 +216,7 @@ def test_eligibility_matches_a_per_grasp_loop(planner):
             for kb in active[i + 1 :]:
                 d = R @ (cell.points_object[c[kb] - 1] - cell.points_object[c[ka] - 1])
                 ha = cell.collision_half_angles
-                ok &= not bool(cones_intersect(d, cell.axes_world[ka], cell.axes_world[kb],
-                                               ha[ka], ha[kb]))
+                ok &= not bool(
+                    cones_intersect(d, cell.axes_world[ka], cell.axes_world[kb], ha[ka], ha[kb])
+                )
         assert (row in got) == ok, (row, c)

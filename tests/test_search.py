@@ -41,7 +41,9 @@ def _random_query(rng: np.random.Generator, n: int = 400, degree: int = 6) -> Qu
 def _networkx_cost(q: QueryGraph) -> float:
     g = nx.DiGraph()
     coo = q.adjacency.tocoo()
-    g.add_weighted_edges_from(zip(coo.row.tolist(), coo.col.tolist(), coo.data.tolist(), strict=True))
+    g.add_weighted_edges_from(
+        zip(coo.row.tolist(), coo.col.tolist(), coo.data.tolist(), strict=True)
+    )
     g.add_node("S")
     g.add_node("T")
     for s in q.sources:
@@ -77,8 +79,12 @@ def test_astar_expands_fewer_nodes_than_dijkstra_on_a_grid():
     n = 200
     xy = np.stack(np.meshgrid(np.arange(n), np.arange(5), indexing="ij"), -1).reshape(-1, 2)
     idx = np.arange(len(xy)).reshape(n, 5)
-    src = np.concatenate([idx[:-1].ravel(), idx[1:].ravel(), idx[:, :-1].ravel(), idx[:, 1:].ravel()])
-    dst = np.concatenate([idx[1:].ravel(), idx[:-1].ravel(), idx[:, 1:].ravel(), idx[:, :-1].ravel()])
+    src = np.concatenate(
+        [idx[:-1].ravel(), idx[1:].ravel(), idx[:, :-1].ravel(), idx[:, 1:].ravel()]
+    )
+    dst = np.concatenate(
+        [idx[1:].ravel(), idx[:-1].ravel(), idx[:, 1:].ravel(), idx[:, :-1].ravel()]
+    )
     a = sp.csr_matrix((np.ones(len(src)), (src, dst)), shape=(len(xy), len(xy)))
     goal = np.array([10.0, 2.0])
     h = np.abs(xy - goal).sum(axis=1)  # Manhattan: consistent on a unit grid
@@ -112,7 +118,8 @@ def test_no_sources_or_targets_raise_clear_errors():
 
 def test_sources_with_different_heuristics_are_refused():
     a = sp.csr_matrix((3, 3))
-    q = QueryGraph(a, np.zeros(0, int), np.array([0.0, 1.0, 0.0]), np.array([0, 1]),
-                   np.array([2]), np.zeros(1))
+    q = QueryGraph(
+        a, np.zeros(0, int), np.array([0.0, 1.0, 0.0]), np.array([0, 1]), np.array([2]), np.zeros(1)
+    )
     with pytest.raises(ValueError, match="same heuristic"):
         astar(q)

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.sparse as sp
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
@@ -144,6 +145,12 @@ def _qhull_quality(G, f_max=F_MAX):
 
 def _scaled(w):
     return np.concatenate([w[..., :3], w[..., 3:] / L], axis=-1)
+
+
+def _pulloff_wrench(p, n, f_po):
+    """Worst case of §4.1, written out: the detaching probe pulls along the OUTWARD normal."""
+    force = f_po * n
+    return np.concatenate([force, np.cross(p, force)], axis=-1)
 
 
 # --------------------------------------------------------------------------------------
@@ -316,7 +323,8 @@ def test_pulloff_resisted_matches_lp():
     f_po = 0.5
     got = st.pulloff_resisted(p, n, dp, dn, MU, F_MAX, f_po, SIDES, L)
     assert got.shape == (len(rows), D)
-    w_po = _scaled(st.pulloff_wrench(dp, dn, f_po))  # (D, 6)
+    w_po = _scaled(_pulloff_wrench(dp, dn, f_po))  # (D, 6)
+    np.testing.assert_allclose(st.pulloff_wrench(dp, dn, f_po), _pulloff_wrench(dp, dn, f_po))
     G = np.repeat(st.grasp_wrench_matrix(p, n, MU, SIDES, L), D, axis=0)
     delta = _depth_lp(G, np.tile(-w_po, (len(rows), 1))).reshape(len(rows), D)
     band = np.abs(delta) < 1e-7
@@ -477,11 +485,11 @@ def test_pulloff_forces_agree_with_pulloff_resisted():
             f = st.pulloff_forces(p[t], n[t], dp[c], dn[c], MU, F_MAX, 0.5, SIDES, L)
             if res[t, c]:
                 assert f is not None
-                _check_forces(f, p[t], n[t], st.pulloff_wrench(dp[c], dn[c], 0.5), MU, F_MAX)
+                _check_forces(f, p[t], n[t], _pulloff_wrench(dp[c], dn[c], 0.5), MU, F_MAX)
             elif f is not None:
                 # only on the boundary band may OSQP find what the exact test declines
                 G = st.grasp_wrench_matrix(p[t], n[t], MU, SIDES, L)[None]
-                w = _scaled(st.pulloff_wrench(dp[c], dn[c], 0.5))[None]
+                w = _scaled(_pulloff_wrench(dp[c], dn[c], 0.5))[None]
                 assert abs(_depth_lp(G, -w)[0]) < 1e-6
 
 
@@ -508,3 +516,23 @@ def test_bad_arguments_are_rejected_with_clear_messages():
         st.pulloff_resisted(p, n, p[0], n[0], MU, F_MAX, -0.1, SIDES, L)
     with pytest.raises(InvalidRequestError, match="wrench_ext"):
         st.solve_grasp_forces(p[0], n[0], np.zeros(5), MU, F_MAX, SIDES, L)
+
+
+def test_least_distance_solvers_agree():
+    """OSQP and the exact Lawson–Hanson NNLS give the same minimum-norm set-points."""
+    rng = np.random.default_rng(43)
+    p, n = _ellipsoid_triples(rng, 300)
+    is_fc, q = st.force_closure(p, n, MU, F_MAX, SIDES, L)
+    rows = np.flatnonzero(is_fc & (q > 0.02))[:25]
+    assert len(rows) >= 10
+    for t in rows:
+        G = st.grasp_wrench_matrix(p[t], n[t], MU, SIDES, L)
+        target = 0.7 * q[t] * _unit(rng.normal(size=6))
+        lam_p = np.linalg.lstsq(G, target, rcond=None)[0]
+        null = scipy.linalg.null_space(G)
+        sums = np.kron(np.eye(3), np.ones((1, SIDES)))
+        C = np.vstack([null, -sums @ null])
+        d = np.concatenate([-lam_p, sums @ lam_p - F_MAX])
+        y1, y2 = st._ldp_osqp(C, d), st._ldp_nnls(C, d)
+        np.testing.assert_allclose(y1, y2, atol=1e-7)
+        assert np.all(C @ y2 >= d - 1e-9)

@@ -12,6 +12,10 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
+    # The default driver configuration ships inside the package (read via importlib.resources
+    # semantics from the module directory), for editable, pip and colcon installs alike.
+    package_data={package_name: ["config/*.yaml"]},
+    include_package_data=True,
     install_requires=["setuptools"],
     zip_safe=False,
     maintainer="Probe cell developers",

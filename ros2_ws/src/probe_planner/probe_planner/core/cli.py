@@ -85,28 +85,57 @@ def build_parser() -> argparse.ArgumentParser:
         prog="probe-plan",
         description="Plan an in-hand reorientation with four probes (offline, no ROS).",
     )
-    p.add_argument("--object", required=True,
-                   help=f"bundled object ({', '.join(bundled_object_names())}) or mesh path")
-    p.add_argument("--start", type=_quat_arg, default=(0.0, 0.0, 0.0, 1.0),
-                   help="start orientation x,y,z,w (default identity)")
+    p.add_argument(
+        "--object",
+        required=True,
+        help=f"bundled object ({', '.join(bundled_object_names())}) or mesh path",
+    )
+    p.add_argument(
+        "--start",
+        type=_quat_arg,
+        default=(0.0, 0.0, 0.0, 1.0),
+        help="start orientation x,y,z,w (default identity)",
+    )
     p.add_argument("--goal", type=_quat_arg, required=True, help="goal orientation x,y,z,w")
-    p.add_argument("--start-position", type=lambda t: _floats(t, 3, "a position"),
-                   default=(0.0, 0.0, 0.0), help="object position at start x,y,z [µm]")
-    p.add_argument("--goal-position", type=lambda t: _floats(t, 3, "a position"),
-                   default=None, help="object position at goal x,y,z [µm] (default: start)")
-    p.add_argument("--start-grasp", type=_grasp_arg, default=None,
-                   help="contact id per probe 1..4 (0 = idle), e.g. 3,17,0,29")
+    p.add_argument(
+        "--start-position",
+        type=lambda t: _floats(t, 3, "a position"),
+        default=(0.0, 0.0, 0.0),
+        help="object position at start x,y,z [µm]",
+    )
+    p.add_argument(
+        "--goal-position",
+        type=lambda t: _floats(t, 3, "a position"),
+        default=None,
+        help="object position at goal x,y,z [µm] (default: start)",
+    )
+    p.add_argument(
+        "--start-grasp",
+        type=_grasp_arg,
+        default=None,
+        help="contact id per probe 1..4 (0 = idle), e.g. 3,17,0,29",
+    )
     p.add_argument("--sampling", choices=("octa", "ico"), default="octa")
     p.add_argument("--generations", type=int, default=4)
-    p.add_argument("--no-adhesion", action="store_true",
-                   help="ignore adhesion (default: worst-case adhesion model)")
-    p.add_argument("--contacts", type=int, default=PlannerParams.n_contacts,
-                   help="target number of contact points n_c")
+    p.add_argument(
+        "--no-adhesion",
+        action="store_true",
+        help="ignore adhesion (default: worst-case adhesion model)",
+    )
+    p.add_argument(
+        "--contacts",
+        type=int,
+        default=PlannerParams.n_contacts,
+        help="target number of contact points n_c",
+    )
     p.add_argument("--probes", type=Path, default=None, help="probe layout YAML")
     p.add_argument("--time-limit", type=float, default=None, help="search time limit [s]")
-    p.add_argument("--cache-dir", type=Path, default=None,
-                   help="graph cache directory (default $PROBE_PLANNER_CACHE or "
-                        "~/.cache/probe_planner)")
+    p.add_argument(
+        "--cache-dir",
+        type=Path,
+        default=None,
+        help="graph cache directory (default $PROBE_PLANNER_CACHE or ~/.cache/probe_planner)",
+    )
     p.add_argument("--no-cache", action="store_true", help="always rebuild the graph")
     p.add_argument("--output", type=Path, default=None, help="write the probe-plan/1 JSON here")
     p.add_argument("--quiet", action="store_true", help="no progress output")

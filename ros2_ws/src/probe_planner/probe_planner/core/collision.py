@@ -115,7 +115,8 @@ def _hull(axis_a, axis_b, half_a, half_b) -> _Hull:
     sin_raw = np.linalg.norm(cross, axis=-1)
     theta = np.arctan2(sin_raw, np.sum(c1 * c2, axis=-1))
     coincident = theta < _COINCIDENT
-    e3 = cross / np.where(coincident, 1.0, sin_raw)[..., None]
+    # (Anti)parallel axes give sin_raw = 0; those pairs are coincident or not pointed.
+    e3 = cross / np.where(coincident | (sin_raw == 0.0), 1.0, sin_raw)[..., None]
     e2 = np.cross(e3, c1)
     cos_t, sin_t = np.cos(theta), np.sin(theta)
     s1, k1, s2, k2 = np.sin(r1), np.cos(r1), np.sin(r2), np.cos(r2)

@@ -7,37 +7,43 @@ that passes the accessibility test (eq. 2) at ``p`` cannot hit the object elsewh
 
 The sampler, :func:`sample_contacts`, works in four stages.
 
-1. **Supporting faces.** A triangle whose plane supports the object (all hull vertices
-   on its inner side, within ``support_tol``) can host contacts anywhere inside it.
-2. **Regions.** Supporting faces are grouped into *flat* regions (connected, coplanar
-   within ``flat_tolerance``, planar within ``plane_tol``, and wide enough — ``2·area /
-   perimeter ≥ 2·edge_clearance`` — to be more than a facet of a tessellated curve) and
-   *curved* regions (the other supporting faces, connected across edges whose dihedral
-   angle is below ``sharp_angle``).
-3. **Candidates.** Flat regions get a regular square grid of step ``min_spacing`` laid in
-   their plane (aligned with their longest boundary edge); curved regions get random
-   points, uniform by area, drawn from ``rng``. Candidates closer than ``edge_clearance``
-   to a *clearance edge* are dropped: a sharp edge (dihedral angle > ``sharp_angle``) or
-   an edge between a supporting and a non-supporting face (where the tangent plane
-   starts to cut the object).
-4. **Selection.** Points are placed one at a time. The region that gets the next point is
-   chosen by the Sainte-Laguë rule on the regions' usable areas (so larger regions get
-   more points, in proportion), no region takes more than ``max_region_share`` of
-   ``n_target`` while others can still take points, and every region — or, when there are
-   more than ``n_target`` regions, ``n_target // 2`` regions chosen by farthest-point
-   order on their mean normals, to cover distinct directions — gets one point first. In a flat region the first point is the grid point nearest the
-   region's centroid and later ones are the grid points farthest from all points chosen
-   so far; in a curved region points are taken in random order (dart throwing). Every
-   new point keeps ``min_spacing`` from all points already chosen, on any region.
+1. **Supporting faces.** Faces are first joined into coplanar groups (across edges whose
+   dihedral angle is below ``flat_tolerance``; a group must be planar within
+   ``plane_tol`` as a whole, else it falls apart into single faces). A group supports
+   the object when the plane with its area-weighted normal through its highest vertex
+   has every hull vertex on its inner side (within ``support_tol``); then points
+   anywhere on it are admissible.
+2. **Regions.** Supporting groups wide enough to be real faces (``2·area / perimeter ≥
+   2·edge_clearance``) are *flat* regions; the other supporting faces (facets of
+   tessellated curves) are joined across edges with dihedral angle ≤ ``sharp_angle``
+   into *curved* regions.
+3. **Candidates.** Flat regions get a square grid of step ``min_spacing`` in their plane,
+   through their area centroid and aligned with their longest boundary edge (refined
+   2× or 4× only if no coarse grid point survives the clearance, e.g. on narrow chamfer
+   strips); curved regions get random points, uniform by area, drawn from ``rng``.
+   Candidates closer than ``edge_clearance`` to a *clearance edge* are dropped: a sharp
+   edge (dihedral angle > ``sharp_angle``) or an edge between a supporting and a
+   non-supporting face (where the tangent plane starts to cut the object).
+4. **Selection.** Points are placed one at a time. First every region gets one point
+   (or, when there are more than ``n_target`` regions, ``n_target // 2`` regions chosen
+   by farthest-point order on their mean normals, to cover distinct directions),
+   smallest regions first. Then the region that gets the next point is chosen by the
+   Sainte-Laguë rule on the regions' usable areas (larger regions get more points, in
+   proportion), and no region takes more than ``max_region_share · n_target`` points
+   while other regions can still take one. In a flat region the first point is the grid
+   point nearest the region's centroid and later ones are the grid points farthest from
+   all points chosen so far; in a curved region points are taken in random order (dart
+   throwing). Every new point keeps ``min_spacing`` from all points already chosen.
 
 If the object cannot host ``n_target`` points under these constraints, the sampler
 returns as many as fit, without a warning; :attr:`ContactSet.shortfall` says how many are
 missing and the caller reports it. The result depends only on the mesh, the parameters
 and the state of ``rng``.
 
-Normals of flat-region points are the region's plane normal (the supporting plane with
-that normal); normals of curved-region points are the normal of the triangle they lie
-on, i.e. exact for the tessellated surface, so the tangent-plane property holds exactly.
+Normals of flat-region points are the region's plane normal (and the points lie on the
+supporting plane with that normal); normals of curved-region points are the normal of
+the triangle they lie on, exact for the tessellated surface, so the tangent-plane
+property holds exactly. A final brute-force check against the hull vertices guards it.
 """
 
 from __future__ import annotations
@@ -321,7 +327,10 @@ def sample_contacts(
 
 
 def _support_slack(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray) -> np.ndarray:
-    """``max_v n_i · (v − p_i)`` per point, shape (n,) [µm] (≤ 0: plane supports)."""
+    """``max_v n_i · (v − p_i)`` per point, shape (n,) [µm] (≤ 0: plane supports).
+
+    Brute force over ``vertices`` (n_v, 3), in chunks.
+    """
     if len(points) == 0:
         return np.zeros(0)
     out = np.empty(len(points))
@@ -331,6 +340,70 @@ def _support_slack(points: np.ndarray, normals: np.ndarray, vertices: np.ndarray
         proj = normals[sl] @ vertices.T  # (chunk, n_v)
         out[sl] = proj.max(axis=1) - np.einsum("ij,ij->i", normals[sl], points[sl])
     return out
+
+
+def support_function(directions: np.ndarray, hull: trimesh.Trimesh) -> np.ndarray:
+    """Support function ``h(n) = max_v n · v`` over the hull vertices, shape (n,) [µm].
+
+    Exact, without the (n × hull vertices) product: a vertex whose hull neighbours are
+    all no better in direction ``n`` maximises ``n · v`` over a convex polytope, so a
+    vectorised hill climb on the hull's vertex graph, started at a vertex of the hull
+    facet whose normal is nearest to ``n``, ends at the maximiser in a few steps.
+
+    Parameters
+    ----------
+    directions : ndarray, shape (n, 3)
+        Unit directions, object frame.
+    hull : trimesh.Trimesh
+        Convex hull of the object [µm].
+    """
+    directions = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+    vertices = np.asarray(hull.vertices)
+    if len(directions) == 0:
+        return np.zeros(0)
+    edges = np.asarray(hull.edges_unique)
+    source = np.concatenate([edges[:, 0], edges[:, 1]])
+    target = np.concatenate([edges[:, 1], edges[:, 0]])
+    order = np.argsort(source, kind="stable")
+    source, target = source[order], target[order]
+    degree = np.bincount(source, minlength=len(vertices))
+    max_degree = int(degree.max()) if len(degree) else 0
+    if max_degree == 0 or max_degree * len(vertices) > _CHUNK:
+        # A hull with a huge fan vertex: the padded table would not fit; brute force.
+        return _support_slack(np.zeros_like(directions), directions, vertices)
+    # Padded neighbour table; padding repeats the vertex itself (never an improvement).
+    table = np.repeat(np.arange(len(vertices))[:, None], max_degree, axis=1)
+    table[source, np.arange(len(source)) - np.repeat(np.cumsum(degree) - degree, degree)] = target
+    _, facet = cKDTree(np.asarray(hull.face_normals)).query(directions)
+    current = np.asarray(hull.faces)[facet, 0]
+    value = np.einsum("ij,ij->i", directions, vertices[current])
+    active = np.arange(len(directions))
+    step = max(1, _CHUNK // (3 * max_degree))
+    for _ in range(len(vertices)):  # each step strictly improves, so this bound is loose
+        if len(active) == 0:
+            break
+        moved = []
+        for start in range(0, len(active), step):
+            idx = active[start : start + step]
+            cand = table[current[idx]]  # (k, max_degree)
+            vals = np.einsum("kj,kdj->kd", directions[idx], vertices[cand])
+            best = np.argmax(vals, axis=1)
+            best_val = vals[np.arange(len(idx)), best]
+            # A relative margin stops the climb from cycling on plateaus (ties).
+            better = best_val > value[idx] + 1e-12 * (1.0 + np.abs(value[idx]))
+            current[idx[better]] = cand[better, best[better]]
+            value[idx[better]] = best_val[better]
+            moved.append(idx[better])
+        active = np.concatenate(moved)
+    return value
+
+
+def _group_lists(labels: np.ndarray, n_groups: int) -> list[np.ndarray]:
+    """Indices of each label 0..n_groups-1 (labels < 0 ignored), without O(n·groups)."""
+    idx = np.flatnonzero(labels >= 0)
+    order = idx[np.argsort(labels[idx], kind="stable")]
+    counts = np.bincount(labels[idx], minlength=n_groups)
+    return np.split(order, np.cumsum(counts)[:-1])
 
 
 def analyse_surface(
@@ -361,74 +434,102 @@ def analyse_surface(
     _Regions
         Per-face support flags and region labels, per-region data, clearance edges.
     """
+    vertices = np.asarray(mesh.vertices)
+    faces = np.asarray(mesh.faces)
     face_normals = np.asarray(mesh.face_normals)
-    tri = np.asarray(mesh.triangles)
-    n_faces = len(face_normals)
-    hull_vertices = np.asarray(mesh.convex_hull.vertices)
-    supporting = _support_slack(tri[:, 0], face_normals, hull_vertices) <= support_tol
-
+    face_area = np.asarray(mesh.area_faces)
+    n_faces = len(faces)
+    hull = mesh.convex_hull
     adjacency = np.asarray(mesh.face_adjacency)  # (n_a, 2) face pairs sharing an edge
     angles = np.asarray(mesh.face_adjacency_angles)
     adj_edges = np.asarray(mesh.face_adjacency_edges)  # (n_a, 2) vertex ids
-    both = supporting[adjacency[:, 0]] & supporting[adjacency[:, 1]]
-    face_area = np.asarray(mesh.area_faces)
-
-    # Flat regions: components of supporting faces joined across near-coplanar edges,
-    # then checked as a whole, because chains of small angles can bend a component.
-    flat_link = both & (angles < flat_tolerance)
-    _, comp = _components(n_faces, adjacency[flat_link])
-    comp = np.where(supporting, comp, -1)
-    is_flat_face = np.zeros(n_faces, dtype=bool)
-    flat_groups: list[tuple[np.ndarray, np.ndarray, float]] = []
-    vertices = np.asarray(mesh.vertices)
     edge_length = np.linalg.norm(vertices[adj_edges[:, 0]] - vertices[adj_edges[:, 1]], axis=1)
-    for c in np.unique(comp[comp >= 0]):
-        faces = np.flatnonzero(comp == c)
-        normal = (face_normals[faces] * face_area[faces, None]).sum(axis=0)
-        norm = np.linalg.norm(normal)
-        if norm == 0:
-            continue
-        normal = normal / norm
-        if np.min(face_normals[faces] @ normal) < math.cos(flat_tolerance):
-            continue
-        offset = float(np.max(hull_vertices @ normal))
-        region_vertices = vertices[np.unique(mesh.faces[faces])]
-        if np.max(offset - region_vertices @ normal) > plane_tol:
-            continue
-        area = float(face_area[faces].sum())
-        perimeter = _group_perimeter(mesh, faces, edge_length, adjacency, comp, c)
-        if perimeter <= 0 or 2.0 * area / perimeter < min_flat_width:
-            continue
-        is_flat_face[faces] = True
-        flat_groups.append((faces, normal, offset))
 
-    # Curved regions: remaining supporting faces joined across non-sharp edges.
+    # Coplanar groups: faces joined across near-coplanar edges. A group is judged as a
+    # whole (area-weighted normal), so sliver triangles with noisy normals inside a flat
+    # face inherit the face's plane; a group bent by a chain of small angles is not
+    # planar and falls back to single faces.
+    n_groups, group = _components(n_faces, adjacency[angles < flat_tolerance])
+    normal_sum = np.stack(
+        [np.bincount(group, face_normals[:, k] * face_area, n_groups) for k in range(3)], 1
+    )
+    norm = np.linalg.norm(normal_sum, axis=1)
+    group_normal = normal_sum / np.where(norm > 0, norm, 1.0)[:, None]
+    gn = group_normal[group]  # (n_f, 3)
+    height = np.einsum("fj,fkj->fk", gn, vertices[faces])  # (n_f, 3) vertex heights
+    top = np.full(n_groups, -np.inf)
+    bottom = np.full(n_groups, np.inf)
+    np.maximum.at(top, group, height.max(axis=1))
+    np.minimum.at(bottom, group, height.min(axis=1))
+    min_cos = np.ones(n_groups)
+    np.minimum.at(min_cos, group, np.einsum("ij,ij->i", face_normals, gn))
+    planar = (norm > 0) & (top - bottom <= plane_tol) & (min_cos >= math.cos(flat_tolerance))
+    planar_face = planar[group]
+    if not planar_face.all():
+        # Non-planar groups dissolve into single faces, labelled after the planar groups.
+        relabel = np.cumsum(planar) - 1
+        group = np.where(planar_face, relabel[group], -1)
+        loose = np.flatnonzero(~planar_face)
+        group[loose] = np.count_nonzero(planar) + np.arange(len(loose))
+        n_groups = np.count_nonzero(planar) + len(loose)
+        # A single face is planar in its own normal.
+        group_normal = np.concatenate([group_normal[planar], face_normals[loose]])
+        loose_top = np.einsum("ij,ij->i", face_normals[loose], vertices[faces[loose, 0]])
+        top = np.concatenate([top[planar], loose_top])
+
+    # The plane through a group's highest vertex, with the group normal, must support.
+    group_supports = support_function(group_normal, hull) - top <= support_tol
+    supporting = group_supports[group]
+
+    group_area = np.bincount(group, face_area, n_groups)
+    face_perimeter = np.linalg.norm(
+        vertices[faces] - vertices[np.roll(faces, -1, axis=1)], axis=2
+    ).sum(axis=1)
+    internal = group[adjacency[:, 0]] == group[adjacency[:, 1]]
+    perimeter = np.bincount(group, face_perimeter, n_groups) - 2.0 * np.bincount(
+        group[adjacency[internal, 0]], edge_length[internal], n_groups
+    )
+    width = 2.0 * group_area / np.where(perimeter > 0, perimeter, np.inf)
+    flat_group = group_supports & (width >= min_flat_width) & (group_area > 0)
+    is_flat_face = flat_group[group]
+
+    # Curved regions: the other supporting faces, joined across non-sharp edges.
     curved_face = supporting & ~is_flat_face
     curved_link = (
         curved_face[adjacency[:, 0]] & curved_face[adjacency[:, 1]] & (angles <= sharp_angle)
     )
-    _, ccomp = _components(n_faces, adjacency[curved_link])
+    n_curved, curved = _components(n_faces, adjacency[curved_link])
+    curved = np.where(curved_face, curved, -1)
+    curved_area = np.bincount(curved[curved_face], face_area[curved_face], n_curved)
+    curved_sum = np.stack(
+        [
+            np.bincount(
+                curved[curved_face], (face_normals[:, k] * face_area)[curved_face], n_curved
+            )
+            for k in range(3)
+        ],
+        1,
+    )
 
+    # Region numbering: flat regions by decreasing area, then curved ones.
+    flat_ids = np.flatnonzero(flat_group)
+    flat_ids = flat_ids[np.argsort(-group_area[flat_ids], kind="stable")]
+    curved_ids = np.flatnonzero(curved_area > 0)
+    curved_ids = curved_ids[np.argsort(-curved_area[curved_ids], kind="stable")]
     face_region = np.full(n_faces, -1, dtype=np.int64)
-    flat_groups.sort(key=lambda g: -float(face_area[g[0]].sum()))
-    normals_r, offsets_r, areas_r, flat_r = [], [], [], []
-    for faces, normal, offset in flat_groups:
-        face_region[faces] = len(areas_r)
-        normals_r.append(normal)
-        offsets_r.append(offset)
-        areas_r.append(float(face_area[faces].sum()))
-        flat_r.append(True)
-    curved_labels = np.unique(ccomp[curved_face])
-    curved_areas = np.array([face_area[curved_face & (ccomp == c)].sum() for c in curved_labels])
-    for c in curved_labels[np.argsort(-curved_areas, kind="stable")]:
-        faces = np.flatnonzero(curved_face & (ccomp == c))
-        face_region[faces] = len(areas_r)
-        mean = (face_normals[faces] * face_area[faces, None]).sum(axis=0)
-        norm = np.linalg.norm(mean)
-        normals_r.append(mean / norm if norm > 0 else mean)
-        offsets_r.append(np.nan)
-        areas_r.append(float(face_area[faces].sum()))
-        flat_r.append(False)
+    flat_rank = np.full(n_groups, -1, dtype=np.int64)
+    flat_rank[flat_ids] = np.arange(len(flat_ids))
+    face_region[is_flat_face] = flat_rank[group[is_flat_face]]
+    curved_rank = np.full(n_curved, -1, dtype=np.int64)
+    curved_rank[curved_ids] = len(flat_ids) + np.arange(len(curved_ids))
+    face_region[curved_face] = curved_rank[curved[curved_face]]
+
+    flat_normal = group_normal[flat_ids]
+    # The supporting plane with the region's normal: every hull vertex on its inner side.
+    flat_offset = support_function(flat_normal, hull)
+    mean = curved_sum[curved_ids]
+    mean_norm = np.linalg.norm(mean, axis=1, keepdims=True)
+    mean = mean / np.where(mean_norm > 0, mean_norm, 1.0)
 
     # Clearance edges: sharp creases, and where the tangent plane starts to cut the object.
     support_change = supporting[adjacency[:, 0]] != supporting[adjacency[:, 1]]
@@ -443,10 +544,12 @@ def analyse_surface(
     return _Regions(
         supporting=supporting,
         face_region=face_region,
-        region_flat=np.array(flat_r, dtype=bool),
-        region_normal=np.array(normals_r, dtype=np.float64).reshape(-1, 3),
-        region_offset=np.array(offsets_r, dtype=np.float64),
-        region_area=np.array(areas_r, dtype=np.float64),
+        region_flat=np.concatenate(
+            [np.ones(len(flat_ids), dtype=bool), np.zeros(len(curved_ids), dtype=bool)]
+        ),
+        region_normal=np.concatenate([flat_normal, mean]).reshape(-1, 3),
+        region_offset=np.concatenate([flat_offset, np.full(len(curved_ids), np.nan)]),
+        region_area=np.concatenate([group_area[flat_ids], curved_area[curved_ids]]),
         clearance_edges=segments.reshape(-1, 2, 3),
     )
 
@@ -456,21 +559,6 @@ def _components(n: int, pairs: np.ndarray) -> tuple[int, np.ndarray]:
     pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     return connected_components(graph, directed=False)
-
-
-def _group_perimeter(
-    mesh: trimesh.Trimesh,
-    faces: np.ndarray,
-    edge_length: np.ndarray,
-    adjacency: np.ndarray,
-    comp: np.ndarray,
-    label: int,
-) -> float:
-    """Perimeter of a face group [µm]: total edge length minus twice the internal edges."""
-    tri = np.asarray(mesh.triangles)[faces]
-    total = np.linalg.norm(tri - np.roll(tri, -1, axis=1), axis=2).sum()
-    internal = (comp[adjacency[:, 0]] == label) & (comp[adjacency[:, 1]] == label)
-    return float(total - 2.0 * edge_length[internal].sum())
 
 
 @dataclass(frozen=True)
@@ -496,9 +584,9 @@ def _candidates(
     face_normals = np.asarray(mesh.face_normals)
     face_area = np.asarray(mesh.area_faces)
     pts, nrm, fcs, reg = [], [], [], []
-    usable = np.zeros(len(regions.region_area))
-    for r in range(len(regions.region_area)):
-        faces = np.flatnonzero(regions.face_region == r)
+    n_regions = len(regions.region_area)
+    usable = np.zeros(n_regions)
+    for r, faces in enumerate(_group_lists(regions.face_region, n_regions)):
         if regions.region_flat[r]:
             # Grid of step min_spacing; regions narrower than the grid (chamfer strips)
             # get a finer grid only when no coarse grid point clears the edges.

@@ -361,8 +361,12 @@ def rotation_feasible(
         # Different probe half-angles: fall back to the exact test probe by probe.
         for k in range(N_PROBES):
             acc_along[:, k] = accessibility.accessible_along_rotation(
-                R_from, axis_world, angle, cell.axes_world[k : k + 1],
-                cell.normals_object, float(cell.phi_l[k]),
+                R_from,
+                axis_world,
+                angle,
+                cell.axes_world[k : k + 1],
+                cell.normals_object,
+                float(cell.phi_l[k]),
             )[:, 0]
     a, c = cat.active[grasp], cat.active_contacts[grasp]
     ok = np.ones(len(edge), dtype=bool)
@@ -591,9 +595,7 @@ def build_graph(
         both = elig[ei[lo:hi]] & elig[ej[lo:hi]]
         e_loc, g = np.nonzero(both)
         e = e_loc + lo
-        ok = rotation_feasible(
-            cell, cat, R_from, oset.edge_axis_world, oset.edge_angle, e, g
-        )
+        ok = rotation_feasible(cell, cat, R_from, oset.edge_axis_world, oset.edge_angle, e, g)
         e, g = e[ok], g[ok]
         src = np.searchsorted(node_keys, ei[e].astype(np.int64) * G + g)
         dst = np.searchsorted(node_keys, ej[e].astype(np.int64) * G + g)
@@ -665,9 +667,17 @@ def _assemble(oset, node_orient, rot_src, rot_dst, gait_src, gait_dst, gait_cost
 def cache_key(cell: CellModel, object_digest: str) -> str:
     """Hex digest naming a graph: object, contacts, probes, parameters, code version."""
     h = hashlib.sha256()
-    h.update(json.dumps({"version": CACHE_VERSION, "object": object_digest,
-                         "params": cell.params.to_dict(),
-                         "torque_scale": cell.torque_scale}, sort_keys=True).encode())
+    h.update(
+        json.dumps(
+            {
+                "version": CACHE_VERSION,
+                "object": object_digest,
+                "params": cell.params.to_dict(),
+                "torque_scale": cell.torque_scale,
+            },
+            sort_keys=True,
+        ).encode()
+    )
     for arr in (cell.points_object, cell.normals_object, cell.axes_world, cell.half_angles):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     return h.hexdigest()
@@ -754,6 +764,10 @@ def graph_bytes(graph: ManipulationGraph) -> int:
     """Approximate memory held by the graph arrays [bytes]."""
     a = graph.adjacency
     return int(
-        a.data.nbytes + a.indices.nbytes + a.indptr.nbytes + graph.edge_src.nbytes
-        + graph.node_orient.nbytes + graph.node_grasp.nbytes
+        a.data.nbytes
+        + a.indices.nbytes
+        + a.indptr.nbytes
+        + graph.edge_src.nbytes
+        + graph.node_orient.nbytes
+        + graph.node_grasp.nbytes
     )

@@ -366,7 +366,9 @@ def plan_to_dict(plan: Plan) -> dict:
         ],
         "contacts": [
             {"id": i + 1, "point": pt.tolist(), "normal": nm.tolist()}
-            for i, (pt, nm) in enumerate(zip(plan.contact_points, plan.contact_normals, strict=True))
+            for i, (pt, nm) in enumerate(
+                zip(plan.contact_points, plan.contact_normals, strict=True)
+            )
         ],
         "start": {
             "orientation": list(plan.start_orientation),
@@ -444,15 +446,27 @@ def plan_from_dict(doc: dict) -> Plan:
         raise InvalidRequestError(f"not a {FORMAT} document (format = {doc.get('format')!r})")
     try:
         params_doc = doc["params"]
-        params = PlannerParams.from_dict(params_doc["all"]) if "all" in params_doc else (
-            PlannerParams(
-                **{
-                    k: params_doc[k]
-                    for k in (
-                        "half_angle", "margin", "mu", "f_max", "f_pulloff", "gait_cost",
-                        "adhesion", "sampling", "generations", "theta_samp",
-                    )
-                }
+        params = (
+            PlannerParams.from_dict(params_doc["all"])
+            if "all" in params_doc
+            else (
+                PlannerParams(
+                    **{
+                        k: params_doc[k]
+                        for k in (
+                            "half_angle",
+                            "margin",
+                            "mu",
+                            "f_max",
+                            "f_pulloff",
+                            "gait_cost",
+                            "adhesion",
+                            "sampling",
+                            "generations",
+                            "theta_samp",
+                        )
+                    }
+                )
             )
         )
         probes = sorted(doc["probes"], key=lambda p: p["id"])

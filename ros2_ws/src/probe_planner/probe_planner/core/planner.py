@@ -17,6 +17,7 @@ The search is A* with the geodesic-angle heuristic (:mod:`probe_planner.core.sea
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Callable
@@ -343,8 +344,9 @@ class Planner:
         t_query = time.perf_counter() - t0
         result = astar(query.graph, time_limit=request.time_limit)
         steps = self._steps(request, query, result)
-        grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[
-            query.node_grasp[result.path[0]]]))
+        grasp0 = Grasp(
+            tuple(int(c) for c in self.catalogue.contacts[query.node_grasp[result.path[0]]])
+        )
         stats = {
             "planning_time_s": time.perf_counter() - t0,
             "query_build_time_s": t_query,
@@ -380,7 +382,7 @@ class Planner:
         steps = []
         path = list(result.path)
         q_before = np.asarray(request.start_orientation)
-        for u, v in zip(path[:-1], path[1:], strict=True):
+        for u, v in itertools.pairwise(path):
             gu, gv = int(query.node_grasp[u]), int(query.node_grasp[v])
             if query.node_orient_key[u] == query.node_orient_key[v]:
                 steps.append(self._gait_step(q_before, gu, gv, pos))

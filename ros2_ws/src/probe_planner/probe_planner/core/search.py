@@ -176,7 +176,10 @@ def astar(query: QueryGraph, time_limit: float | None = None) -> SearchResult:
 def dijkstra_reference(query: QueryGraph) -> tuple[float, tuple[int, ...]]:
     """Plain multi-source Dijkstra on the true costs (no heuristic): the optimality oracle."""
     dist, pred, _ = dijkstra(
-        query.adjacency, directed=True, indices=query.sources, return_predecessors=True,
+        query.adjacency,
+        directed=True,
+        indices=query.sources,
+        return_predecessors=True,
         min_only=True,
     )
     total = dist[query.targets] + query.target_cost

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import osqp
+import scipy.linalg
+import scipy.optimize
 import scipy.sparse as sp
 
 from probe_planner.core.errors import InvalidRequestError
@@ -556,7 +558,8 @@ def _all_triples(n: int) -> np.ndarray:
     return t[np.argsort(triple_index(t[:, 0], t[:, 1], t[:, 2]))]
 
 
-@dataclass(frozen=True)
+# eq=False: field-wise == on ndarrays is ambiguous; identity equality is what callers need.
+@dataclass(frozen=True, eq=False)
 class StabilityTable:
     """Force closure and quality of every contact triple of one contact set.
 
@@ -720,7 +723,10 @@ def solve_grasp_forces(
     """Smallest contact forces balancing an external wrench (OSQP QP).
 
     Minimises ``Σ λ²`` subject to ``G λ = -ŵ_ext``, ``λ >= 0``, per-contact
-    ``Σ_j λ_kj <= f_max`` (pyramid edges, scaled wrench space).
+    ``Σ_j λ_kj <= f_max`` (pyramid edges, scaled wrench space). The equality is eliminated
+    through the null space of ``G`` and the remaining least-distance problem is solved by
+    OSQP (polished); if OSQP's answer fails the check (ADMM stalls on ill-conditioned
+    grasps, ε ≲ 1e-3·f_max), the exact Lawson–Hanson NNLS method decides instead.
 
     Parameters
     ----------
@@ -750,41 +756,92 @@ def solve_grasp_forces(
     if w.shape != (6,):
         raise InvalidRequestError(f"wrench_ext must have shape (6,), got {w.shape}")
     L = float(torque_scale)
-    w_scaled = np.concatenate([w[:3], w[3:] / L])
+    target = -np.concatenate([w[:3], w[3:] / L])  # scaled wrench the probes must apply
     m = p.shape[0]
     G = grasp_wrench_matrix(p, n, mu, sides, L)  # (6, m·S)
-    nv = m * sides
-    sums = sp.kron(sp.eye(m), np.ones((1, sides)))
-    A = sp.vstack([sp.csc_matrix(G), sp.eye(nv), sums], format="csc")
-    lower = np.concatenate([-w_scaled, np.zeros(nv), np.full(m, -np.inf)])
-    upper = np.concatenate([-w_scaled, np.full(nv, np.inf), np.full(m, f_max)])
+    # λ = λ_p + N y with λ_p = G⁺ target (row space) and N an orthonormal null-space basis:
+    # the equality holds by construction and Σλ² = |λ_p|² + |y|², so the QP becomes a
+    # least-distance problem in y with inequality constraints only. (The direct form with
+    # Gλ = target as equality rows makes ADMM stall on ill-conditioned grasps.)
+    lam_p, *_ = np.linalg.lstsq(G, target, rcond=None)
+    if not np.max(np.abs(G @ lam_p - target)) <= FORCE_RESIDUAL_TOL * f_max:
+        return None  # target outside the span of the contact wrenches (collinear contacts)
+    null = scipy.linalg.null_space(G)  # (m·S, r)
+    sums = np.kron(np.eye(m), np.ones((1, sides)))
+    # Constraints C y >= d:  λ_p + N y >= 0  and  f_max - B(λ_p + N y) >= 0.
+    C = np.vstack([null, -sums @ null])
+    d = np.concatenate([-lam_p, sums @ lam_p - f_max])
+    for solve in (_ldp_osqp, _ldp_nnls):
+        y = solve(C, d)
+        lam = _checked_lambda(y, lam_p, null, G, target, m, sides, f_max)
+        if lam is not None:
+            return np.einsum("kj,kji->ki", lam, friction_pyramid(n, mu, sides))
+    return None
+
+
+def _ldp_osqp(C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+    """min |y|² s.t. C y >= d with OSQP (polished, tight tolerances); None if it fails."""
+    if C.shape[1] == 0:
+        return np.zeros(0)
     solver = osqp.OSQP()
     solver.setup(
-        sp.eye(nv, format="csc") * 2.0,
-        np.zeros(nv),
-        A,
-        lower,
-        upper,
+        sp.eye(C.shape[1], format="csc") * 2.0,
+        np.zeros(C.shape[1]),
+        sp.csc_matrix(C),
+        d,
+        np.full(len(d), np.inf),
         verbose=False,
         polishing=True,
         eps_abs=1e-10,
         eps_rel=1e-10,
+        eps_prim_inf=1e-15,
+        eps_dual_inf=1e-15,
+        adaptive_rho_interval=25,
         max_iter=20000,
     )
     res = solver.solve(raise_error=False)
-    status = res.info.status_val
-    accepted = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
-    if status not in {int(s) for s in accepted} or res.x is None:
+    accepted = {
+        int(osqp.SolverStatus.OSQP_SOLVED),
+        int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE),
+        int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED),
+    }
+    if res.info.status_val not in accepted or res.x is None:
         return None
-    lam = np.maximum(np.asarray(res.x, dtype=float), 0.0).reshape(m, sides)
+    return np.asarray(res.x, dtype=float)
+
+
+def _ldp_nnls(C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
+    """Exact least-distance programming (Lawson & Hanson 1974, ch. 23) via NNLS.
+
+    min |y|² s.t. C y >= d: solve min |E u - f|, u >= 0 with E = [Cᵀ; dᵀ], f = e_last;
+    with residual r = E u - f, y = -r[:-1] / r[-1], and r = 0 means infeasible. Used when
+    OSQP's (ADMM) answer does not pass the check, which happens on ill-conditioned grasps.
+    """
+    if C.shape[1] == 0:
+        return np.zeros(0) if np.all(d <= 0) else None
+    E = np.vstack([C.T, d[None, :]])
+    f = np.zeros(E.shape[0])
+    f[-1] = 1.0
+    try:
+        u, _ = scipy.optimize.nnls(E, f, maxiter=50 * E.shape[1])
+    except RuntimeError:
+        return None
+    r = E @ u - f
+    if not abs(r[-1]) > 1e-12:
+        return None
+    return -r[:-1] / r[-1]
+
+
+def _checked_lambda(y, lam_p, null, G, target, m, sides, f_max) -> np.ndarray | None:
+    """Edge magnitudes (m, S) from y, clipped to the bounds and verified; None if not."""
+    if y is None or not np.all(np.isfinite(y)):
+        return None
+    lam = np.maximum(lam_p + null @ y, 0.0).reshape(m, sides)
     # Pull any tiny bound excess back onto the bound (changes the wrench by <= the excess).
     total = lam.sum(axis=1)
     lam *= np.where(total > f_max, f_max / np.maximum(total, 1e-300), 1.0)[:, None]
-    residual = np.max(np.abs(G @ lam.ravel() + w_scaled))
-    if not residual <= FORCE_RESIDUAL_TOL * f_max:
-        return None
-    edges = friction_pyramid(n, mu, sides)
-    return np.einsum("kj,kji->ki", lam, edges)
+    residual = np.max(np.abs(G @ lam.ravel() - target))
+    return lam if residual <= FORCE_RESIDUAL_TOL * f_max else None
 
 
 def pulloff_forces(

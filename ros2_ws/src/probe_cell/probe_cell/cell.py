@@ -1,0 +1,214 @@
+"""``probe-cell``: the whole cell in one process — plan, execute, record, review.
+
+Runs the planner node, the simulated driver and the MCAP recorder in one process (one
+private rclpy context, one multi-threaded executor), asks ``/plan`` for a reorientation of
+a bundled object with ``execute=true``, waits for the driver to finish, closes the
+recording and renders the review. Everything goes over real ROS topics and services, so
+the recording is the same as with the nodes in separate processes.
+
+Example::
+
+    probe-cell --output out/demo            # bracket, 120° about a tilted axis
+    probe-cell --object cam --goal 0,0.7071068,0,0.7071068 --time-scale 20
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import threading
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import Point, Quaternion
+from probe_msgs.msg import ExecutionStatus
+from probe_msgs.srv import Plan as PlanSrv
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from scipy.spatial.transform import Rotation
+
+from probe_cell.recorder import McapRecorder
+from probe_cell.review import render_review
+
+#: Default reorientation of the demo: 120° about a tilted axis (needs finger gaits).
+DEFAULT_GOAL = tuple(
+    float(v) for v in Rotation.from_rotvec(math.radians(120) * np.array([0.0, 0.6, 0.8])).as_quat()
+)
+
+_TERMINAL = {
+    ExecutionStatus.STATE_SUCCEEDED: "succeeded",
+    ExecutionStatus.STATE_CANCELLED: "cancelled",
+    ExecutionStatus.STATE_REJECTED: "rejected",
+    ExecutionStatus.STATE_FAILED: "failed",
+}
+
+
+def _quat(text: str) -> tuple[float, ...]:
+    try:
+        q = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError("a quaternion is x,y,z,w") from None
+    if len(q) != 4:
+        raise argparse.ArgumentTypeError("a quaternion is x,y,z,w")
+    return tuple(q)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="probe-cell",
+        description="Plan, execute (simulated driver), record (MCAP) and review one run.",
+    )
+    p.add_argument("--object", default="bracket", help="bundled object name")
+    p.add_argument(
+        "--start", type=_quat, default=(0.0, 0.0, 0.0, 1.0), help="start orientation x,y,z,w"
+    )
+    p.add_argument("--goal", type=_quat, default=DEFAULT_GOAL, help="goal orientation x,y,z,w")
+    p.add_argument("--sampling", choices=("octa", "ico"), default="octa")
+    p.add_argument("--generations", type=int, default=4)
+    p.add_argument("--adhesion", choices=("none", "worst_case"), default="worst_case")
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=10.0,
+        help="simulation speed factor of the driver (1 = real time)",
+    )
+    p.add_argument(
+        "--output",
+        type=Path,
+        default=None,
+        help="directory for run.mcap and review/ (default out/cell-<time>)",
+    )
+    p.add_argument("--timeout", type=float, default=600.0, help="give up after this many s")
+    return p
+
+
+def _log(line: str) -> None:
+    print(f"[probe-cell] {line}", flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    # Imported here so that `probe-cell --help` stays fast.
+    from probe_driver_sim.node import DriverSimNode
+    from probe_planner.node import PlannerNode
+
+    out = args.output or Path("out") / datetime.now(UTC).strftime("cell-%Y%m%d-%H%M%S")
+    out.mkdir(parents=True, exist_ok=True)
+    mcap_path = out / "run.mcap"
+
+    context = rclpy.Context()
+    rclpy.init(args=None, context=context)
+    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    nodes = []
+    status = {"state": None, "last": None}
+    done = threading.Event()
+    try:
+        planner = PlannerNode(context=context)
+        driver = DriverSimNode(
+            context=context,
+            parameter_overrides=[Parameter("time_scale", value=float(args.time_scale))],
+        )
+        rec_node = rclpy.create_node("probe_recorder", context=context)
+        client_node = rclpy.create_node("probe_cell_client", context=context)
+        nodes = [planner, driver, rec_node, client_node]
+        for n in nodes:
+            executor.add_node(n)
+
+        def on_status(msg: ExecutionStatus) -> None:
+            key = (msg.state, msg.step_index)
+            if key != status["last"]:
+                status["last"] = key
+                if msg.state == ExecutionStatus.STATE_EXECUTING:
+                    what = (
+                        f"step {msg.step_index + 1}/{msg.step_count}"
+                        if msg.step_index >= 0
+                        else "approach to the start grasp"
+                    )
+                    _log(f"executing {what} ({100 * msg.progress:.0f} %)")
+            if msg.state in _TERMINAL and status["state"] == "running":
+                status["state"] = _TERMINAL[msg.state]
+                status["message"] = msg.message
+                done.set()
+
+        client_node.create_subscription(ExecutionStatus, "execution_status", on_status, 50)
+        spin = threading.Thread(target=executor.spin, daemon=True)
+        with open(mcap_path, "wb") as fh:
+            recorder = McapRecorder(
+                rec_node,
+                fh,
+                run_metadata={"object": args.object, "command": " ".join(sys.argv)},
+            )
+            spin.start()
+            cli = client_node.create_client(PlanSrv, "plan")
+            if not cli.wait_for_service(timeout_sec=30.0):
+                _log("the /plan service did not come up")
+                return 1
+            req = PlanSrv.Request()
+            req.object_name = args.object
+            req.start_orientation = Quaternion(
+                x=args.start[0], y=args.start[1], z=args.start[2], w=args.start[3]
+            )
+            req.goal_orientation = Quaternion(
+                x=args.goal[0], y=args.goal[1], z=args.goal[2], w=args.goal[3]
+            )
+            req.start_position = Point()
+            req.goal_position = Point()
+            req.sampling = args.sampling
+            req.generations = args.generations
+            req.adhesion = args.adhesion
+            req.execute = True
+            _log(
+                f"planning {args.object}: start {args.start} -> goal "
+                f"[{', '.join(f'{v:.4f}' for v in args.goal)}] (the first run builds the "
+                "graph; later runs load it from the cache)"
+            )
+            status["state"] = "running"
+            future = cli.call_async(req)
+            t0 = time.monotonic()
+            while not future.done():
+                if time.monotonic() - t0 > args.timeout:
+                    _log("planning timed out")
+                    return 1
+                time.sleep(0.05)
+            res = future.result()
+            if not res.success:
+                _log(f"planning failed [{res.error_code}]: {res.message}")
+                return 3
+            plan = res.plan
+            _log(
+                f"plan: {len(plan.steps)} steps, cost {plan.cost_total:.3f} rad "
+                f"(rotation {plan.cost_rotation:.3f} + gait {plan.cost_gait:.3f}), "
+                f"planned in {res.planning_time:.2f} s on a graph of {res.graph.nodes} nodes"
+            )
+            if not done.wait(timeout=max(1.0, args.timeout - (time.monotonic() - t0))):
+                _log("execution did not finish in time")
+                return 1
+            detail = f": {status['message']}" if status.get("message") else ""
+            _log(f"execution {status['state']}{detail}")
+            # Let the last samples reach the recorder before closing the file.
+            time.sleep(0.5)
+            counts = recorder.close()
+        _log(
+            f"recorded {sum(counts.values())} messages: "
+            + ", ".join(f"{t} {c}" for t, c in sorted(counts.items()))
+        )
+        files = render_review(mcap_path, out / "review")
+        _log(f"recording: {mcap_path}")
+        for path in (files.index_html, files.timeline_png, files.animation_gif):
+            _log(f"review:    {path}")
+        return 0 if status["state"] == "succeeded" else 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        return 130
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        for n in nodes:
+            n.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

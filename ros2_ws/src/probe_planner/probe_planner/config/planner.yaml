@@ -1,0 +1,24 @@
+# Parameters of the planner node (probe-planner --ros-args --params-file planner.yaml).
+# The values below are the node's built-in defaults; see docs/planner-node.md.
+probe_planner:
+  ros__parameters:
+    # Directory of user mesh files (STL/PLY/OBJ, µm) that requests may name by relative
+    # path; "" = bundled objects only (bracket, cam, lpart). Paths never leave it.
+    objects_dir: ""
+    # Used when a request leaves sampling "" / generations 0 / adhesion "".
+    default_sampling: "octa"        # octa | ico
+    default_generations: 4          # 1..8
+    default_adhesion: "worst_case"  # none | worst_case
+    # Graph cache; "" = $PROBE_PLANNER_CACHE or ~/.cache/probe_planner.
+    cache_dir: ""
+    # Probe layout YAML; "" = the shipped tetrahedral layout (config/probes.yaml).
+    probes_config: ""
+    # Search time limit [s] when a request gives time_limit 0.
+    default_time_limit: 10.0
+    # World frame of the plans (ManipulationPlan.header.frame_id).
+    frame_id: "world"
+    # Objects whose graphs are built at start-up with the defaults above, e.g.
+    # ["bracket", "cam"]; [] = none (the first request for an object builds it).
+    preload: []
+    # Planners (object + parameters) kept in memory, least recently used dropped first.
+    planner_cache_size: 8

@@ -1,0 +1,658 @@
+"""Messages ↔ planning-core records: the only place the two meet.
+
+Functions are named ``<target>_from_<source>`` (``plan_msg_from_plan``,
+``point_from_msg``). ROS messages are SI (REP 103): metres, newtons, radians; the core is
+micrometres and micronewtons. Every quantity crosses the unit boundary here and nowhere
+else: ``m = µm / 1e6``, ``µm = m · 1e6``, and likewise ``N = µN / 1e6``. Quaternions keep the
+``[x, y, z, w]`` order of both ``geometry_msgs/Quaternion`` and scipy; orientations map
+object-frame vectors to the world frame.
+
+Idle-probe tips
+---------------
+``ManipulationStep.tips_before``/``tips_after`` give a tip position for every probe, but the
+plan only fixes where the *grasping* probes are (``c + R p``). An idle probe's tip is put at
+its retracted point on its own axis, outside the object's bounding sphere::
+
+    tip_k = c + (r + d_k) · a_k
+
+with ``c`` the object position, ``r`` the object's bounding radius about O, ``d_k`` the
+probe's retract distance and ``a_k`` its axis (tip → body, world). The point depends on the
+object position only, so it is the same before and after every rotation and gait: the idle
+tips are continuous from step to step, and never inside the object whatever its
+orientation.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Point, Pose, Quaternion, Vector3
+from probe_msgs.msg import ContactPoint, GraphStats, ManipulationPlan, ManipulationStep, Probe
+from probe_msgs.srv import Plan as PlanSrv
+from scipy.spatial.transform import Rotation
+from std_msgs.msg import Header
+
+from probe_planner.core.errors import ConfigError, InvalidRequestError
+from probe_planner.core.params import SAMPLINGS, PlannerParams
+from probe_planner.core.plan import (
+    N_PROBES,
+    GaitStep,
+    Grasp,
+    Plan,
+    RotateStep,
+    StepKind,
+    TranslateStep,
+    plan_from_json,
+    plan_to_json,
+)
+from probe_planner.core.planner import PlanRequest
+
+#: Micrometres per metre (and micronewtons per newton).
+UM_PER_M = 1e6
+
+#: Largest accepted deviation of a request quaternion's norm from 1.
+QUAT_NORM_TOLERANCE = 1e-6
+
+#: ``Plan.srv`` adhesion strings and the planner's ``adhesion`` flag.
+ADHESION_MODELS = {"none": False, "worst_case": True}
+
+#: Generations the planner accepts (``PlannerParams``).
+GENERATIONS_RANGE = (1, 8)
+
+#: Retract distance [µm] assumed for idle tips when none is given (the shipped layout's).
+DEFAULT_RETRACT_DISTANCE = 150.0
+
+_KIND_CODES = {
+    StepKind.ROTATE: ManipulationStep.KIND_ROTATE,
+    StepKind.GAIT: ManipulationStep.KIND_GAIT,
+    StepKind.TRANSLATE: ManipulationStep.KIND_TRANSLATE,
+}
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+
+# --------------------------------------------------------------------------------------
+# Geometry leaves
+
+
+def point_msg_from_point(point_um: Sequence[float]) -> Point:
+    """A position [µm] → ``geometry_msgs/Point`` [m].
+
+    Parameters
+    ----------
+    point_um : array_like, shape (3,)
+        Position [µm], any frame.
+    """
+    x, y, z = (float(v) / UM_PER_M for v in point_um)
+    return Point(x=x, y=y, z=z)
+
+
+def point_from_msg(msg: Point | Vector3) -> Vec3:
+    """A ``geometry_msgs/Point`` (or ``Vector3``) [m] → position [µm], tuple of 3 float."""
+    return (msg.x * UM_PER_M, msg.y * UM_PER_M, msg.z * UM_PER_M)
+
+
+def vector3_msg_from_displacement(delta_um: Sequence[float]) -> Vector3:
+    """A displacement [µm] → ``geometry_msgs/Vector3`` [m]."""
+    x, y, z = (float(v) / UM_PER_M for v in delta_um)
+    return Vector3(x=x, y=y, z=z)
+
+
+def displacement_from_msg(msg: Vector3) -> Vec3:
+    """A ``geometry_msgs/Vector3`` [m] → displacement [µm]."""
+    return (msg.x * UM_PER_M, msg.y * UM_PER_M, msg.z * UM_PER_M)
+
+
+def vector3_msg_from_direction(direction: Sequence[float]) -> Vector3:
+    """A unitless vector (axis, normal) → ``geometry_msgs/Vector3`` (no scaling)."""
+    x, y, z = (float(v) for v in direction)
+    return Vector3(x=x, y=y, z=z)
+
+
+def direction_from_msg(msg: Vector3) -> Vec3:
+    """A ``geometry_msgs/Vector3`` holding a unitless vector → tuple of 3 float."""
+    return (float(msg.x), float(msg.y), float(msg.z))
+
+
+def vector3_msg_from_force(force_uN: Sequence[float]) -> Vector3:
+    """A force [µN] → ``geometry_msgs/Vector3`` [N]."""
+    x, y, z = (float(v) / UM_PER_M for v in force_uN)
+    return Vector3(x=x, y=y, z=z)
+
+
+def force_from_msg(msg: Vector3) -> Vec3:
+    """A ``geometry_msgs/Vector3`` [N] → force [µN]."""
+    return (msg.x * UM_PER_M, msg.y * UM_PER_M, msg.z * UM_PER_M)
+
+
+def quaternion_msg_from_quat(quat: Sequence[float]) -> Quaternion:
+    """A quaternion ``[x, y, z, w]`` → ``geometry_msgs/Quaternion`` (same order)."""
+    x, y, z, w = (float(v) for v in quat)
+    return Quaternion(x=x, y=y, z=z, w=w)
+
+
+def quat_from_msg(msg: Quaternion) -> Quat:
+    """A ``geometry_msgs/Quaternion`` → ``(x, y, z, w)``, unchecked (see :func:`unit_quat`)."""
+    return (float(msg.x), float(msg.y), float(msg.z), float(msg.w))
+
+
+def pose_msg_from_pose(position_um: Sequence[float], quat: Sequence[float]) -> Pose:
+    """Object position [µm] and orientation ``[x, y, z, w]`` → ``geometry_msgs/Pose`` [m]."""
+    return Pose(
+        position=point_msg_from_point(position_um), orientation=quaternion_msg_from_quat(quat)
+    )
+
+
+def pose_from_msg(msg: Pose) -> tuple[Vec3, Quat]:
+    """A ``geometry_msgs/Pose`` [m] → (position [µm], orientation ``(x, y, z, w)``)."""
+    return point_from_msg(msg.position), quat_from_msg(msg.orientation)
+
+
+# --------------------------------------------------------------------------------------
+# Boundary checks
+
+
+def unit_quat(quat: Sequence[float], name: str) -> Quat:
+    """Check a quaternion ``[x, y, z, w]`` from outside and return it normalised.
+
+    Parameters
+    ----------
+    quat : sequence of 4 float
+    name : str
+        Field name, used in the messages.
+
+    Raises
+    ------
+    InvalidRequestError
+        Non-finite components, the zero quaternion, or a norm more than
+        :data:`QUAT_NORM_TOLERANCE` away from 1 (the message names ``name`` and the value).
+    """
+    q = np.asarray(quat, dtype=float)
+    shown = "(" + ", ".join(f"{v:.9g}" for v in q) + ")"
+    if q.shape != (4,):
+        raise InvalidRequestError(f"{name} must have 4 components (x, y, z, w), got {shown}")
+    if not np.all(np.isfinite(q)):
+        raise InvalidRequestError(f"{name} must be finite, got (x, y, z, w) = {shown}")
+    norm = float(np.linalg.norm(q))
+    if norm < 1e-12:
+        raise InvalidRequestError(
+            f"{name} is the zero quaternion, which is no rotation (the identity is w = 1)"
+        )
+    if abs(norm - 1.0) > QUAT_NORM_TOLERANCE:
+        raise InvalidRequestError(
+            f"{name} must be a unit quaternion: |q| = {norm:.9g} (tolerance "
+            f"{QUAT_NORM_TOLERANCE:g}); normalise {shown}"
+        )
+    if abs(norm - 1.0) > 1e-12:  # keep exact values exact (round trips bit for bit)
+        q = q / norm
+    return tuple(float(v) for v in q)
+
+
+def _finite_point(msg: Point, name: str) -> Vec3:
+    values = (msg.x, msg.y, msg.z)
+    if not all(math.isfinite(v) for v in values):
+        raise InvalidRequestError(f"{name} must be finite, got (x, y, z) = {values} m")
+    return point_from_msg(msg)
+
+
+# --------------------------------------------------------------------------------------
+# Plan service request
+
+
+@dataclass(frozen=True)
+class PlanOverrides:
+    """What a ``Plan`` request changes in the node's defaults (None: keep the default).
+
+    Attributes
+    ----------
+    sampling : str or None
+        ``"octa"`` or ``"ico"``.
+    generations : int or None
+        Number of generations N (1..8).
+    adhesion : bool or None
+        Worst-case adhesion model on gait edges.
+    execute : bool
+        Publish the plan on ``/execute`` when planning succeeds.
+    """
+
+    sampling: str | None = None
+    generations: int | None = None
+    adhesion: bool | None = None
+    execute: bool = False
+
+    def resolve(self, defaults: PlannerParams) -> PlannerParams:
+        """The planner parameters of this request: ``defaults`` with the overrides applied."""
+        changes = {
+            key: value
+            for key, value in (
+                ("sampling", self.sampling),
+                ("generations", self.generations),
+                ("adhesion", self.adhesion),
+            )
+            if value is not None
+        }
+        return defaults.with_(**changes) if changes else defaults
+
+
+def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanOverrides]:
+    """Validate a ``probe_msgs/srv/Plan`` request and turn it into core records.
+
+    Every field is checked; all problems are reported together in one message, each naming
+    its field. Positions are converted m → µm; quaternions within
+    :data:`QUAT_NORM_TOLERANCE` of unit norm are normalised.
+
+    Parameters
+    ----------
+    req : probe_msgs.srv.Plan.Request
+
+    Returns
+    -------
+    object_name : str
+        The requested object (resolved later against the bundled objects / objects_dir).
+    request : PlanRequest
+        Orientations ``[x, y, z, w]``, positions [µm], start grasp (None: planner chooses),
+        time limit [s] (None: the node's default).
+    overrides : PlanOverrides
+        Sampling, generations and adhesion (None: the node's default), and ``execute``.
+
+    Raises
+    ------
+    InvalidRequestError
+        NaN/inf values, zero or non-unit quaternions, a start_grasp that is not 0 or 4
+        contact ids >= 0, an unknown sampling or adhesion string, negative or too large
+        generations, a negative or non-finite time limit, an empty object name.
+    """
+    problems: list[str] = []
+    values: dict[str, Any] = {}
+
+    def check(key: str, fn, *args) -> None:
+        try:
+            values[key] = fn(*args)
+        except InvalidRequestError as exc:
+            problems.append(str(exc))
+
+    object_name = req.object_name.strip() if isinstance(req.object_name, str) else ""
+    if not object_name:
+        problems.append(
+            "object_name is empty: give a bundled object name or a mesh file in the objects "
+            "directory"
+        )
+    check("start_orientation", unit_quat, quat_from_msg(req.start_orientation), "start_orientation")
+    check("goal_orientation", unit_quat, quat_from_msg(req.goal_orientation), "goal_orientation")
+    check("start_position", _finite_point, req.start_position, "start_position")
+    check("goal_position", _finite_point, req.goal_position, "goal_position")
+
+    grasp = [int(c) for c in req.start_grasp]
+    start_grasp = None
+    if len(grasp) >= 3:
+        if any(c < 0 for c in grasp):
+            problems.append(f"start_grasp entries must be contact ids >= 0 (0 = idle), got {grasp}")
+        else:
+            start_grasp = tuple(grasp)
+    elif grasp:
+        problems.append(
+            f"start_grasp must be empty (the planner chooses) or 4 contact ids, one per probe; "
+            f"got {len(grasp)}: {grasp}"
+        )
+
+    sampling = req.sampling.strip() or None
+    if sampling is not None and sampling not in SAMPLINGS:
+        problems.append(
+            f"sampling must be '' (node default), {' or '.join(repr(s) for s in SAMPLINGS)}, "
+            f"got {req.sampling!r}"
+        )
+    adhesion_text = req.adhesion.strip()
+    adhesion = None
+    if adhesion_text:
+        if adhesion_text not in ADHESION_MODELS:
+            problems.append(
+                f"adhesion must be '' (node default), 'none' or 'worst_case', got {req.adhesion!r}"
+            )
+        else:
+            adhesion = ADHESION_MODELS[adhesion_text]
+    lo, hi = GENERATIONS_RANGE
+    generations = int(req.generations)
+    if generations != 0 and not lo <= generations <= hi:
+        problems.append(f"generations must be 0 (node default) or {lo}..{hi}, got {generations}")
+    time_limit = float(req.time_limit)
+    if not (math.isfinite(time_limit) and time_limit >= 0):
+        problems.append(f"time_limit must be 0 (node default) or > 0 s, got {time_limit!r}")
+
+    if problems:
+        raise InvalidRequestError("invalid Plan request: " + "; ".join(problems))
+    request = PlanRequest(
+        start_orientation=values["start_orientation"],
+        goal_orientation=values["goal_orientation"],
+        start_position=values["start_position"],
+        goal_position=values["goal_position"],
+        start_grasp=start_grasp,
+        time_limit=time_limit if time_limit > 0 else None,
+    )
+    overrides = PlanOverrides(
+        sampling=sampling,
+        generations=generations or None,
+        adhesion=adhesion,
+        execute=bool(req.execute),
+    )
+    return object_name, request, overrides
+
+
+def plan_srv_request_from_request(
+    object_name: str, request: PlanRequest, overrides: PlanOverrides | None = None
+) -> PlanSrv.Request:
+    """The ``probe_msgs/srv/Plan`` request of core records (inverse of
+    :func:`request_from_plan_srv`); None fields become the "node default" values."""
+    overrides = overrides or PlanOverrides()
+    adhesion = ""
+    if overrides.adhesion is not None:
+        adhesion = "worst_case" if overrides.adhesion else "none"
+    return PlanSrv.Request(
+        object_name=object_name,
+        start_orientation=quaternion_msg_from_quat(request.start_orientation),
+        start_position=point_msg_from_point(request.start_position),
+        goal_orientation=quaternion_msg_from_quat(request.goal_orientation),
+        goal_position=point_msg_from_point(request.goal_position),
+        start_grasp=[] if request.start_grasp is None else [int(c) for c in request.start_grasp],
+        sampling=overrides.sampling or "",
+        generations=overrides.generations or 0,
+        adhesion=adhesion,
+        time_limit=float(request.time_limit or 0.0),
+        execute=bool(overrides.execute),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Graph statistics
+
+
+def graph_stats_msg_from_stats(stats: Any) -> GraphStats:
+    """Graph statistics (``core.graph.GraphStats`` or its ``to_dict()``) → ``GraphStats`` msg."""
+    d = stats.to_dict() if hasattr(stats, "to_dict") else dict(stats)
+    return GraphStats(
+        sampling=str(d["sampling"]),
+        generations=int(d["generations"]),
+        adhesion=bool(d["adhesion"]),
+        contacts=int(d["contacts"]),
+        orientations=int(d["orientations"]),
+        elementary_rotations=int(d["elementary_rotations"]),
+        nodes=int(d["nodes"]),
+        rotation_edges=int(d["rotation_edges"]),
+        gait_edges=int(d["gait_edges"]),
+        build_time=float(d["build_time_s"]),
+        from_cache=bool(d["from_cache"]),
+    )
+
+
+# --------------------------------------------------------------------------------------
+# Plans
+
+
+def idle_tip_offsets(
+    plan: Plan,
+    object_radius: float | None = None,
+    retract_distances: Sequence[float] | None = None,
+) -> np.ndarray:
+    """Offset of each probe's idle tip from the object position, world frame.
+
+    Parameters
+    ----------
+    plan : Plan
+    object_radius : float, optional
+        Bounding radius of the object about O [µm]; default: the largest distance of a
+        contact point from O (the contacts lie on the surface).
+    retract_distances : sequence of 4 float, optional
+        How far each idle probe backs off [µm]; default :data:`DEFAULT_RETRACT_DISTANCE`.
+
+    Returns
+    -------
+    offsets_world : ndarray, shape (4, 3) [µm]
+        ``(r + d_k) · a_k``: an idle tip sits at ``c + offsets_world[k]``.
+    """
+    if object_radius is None:
+        points = np.asarray(plan.contact_points).reshape(-1, 3)
+        object_radius = float(np.max(np.linalg.norm(points, axis=1))) if len(points) else 0.0
+    retract = np.broadcast_to(
+        np.asarray(
+            DEFAULT_RETRACT_DISTANCE if retract_distances is None else retract_distances,
+            dtype=float,
+        ),
+        (N_PROBES,),
+    )
+    return (float(object_radius) + retract)[:, None] * np.asarray(plan.probe_axes_world)
+
+
+def _tips(plan: Plan, grasp: Grasp, quat: Quat, position: Vec3, idle_offsets: np.ndarray):
+    """Tip of every probe, world [µm], shape (4, 3): ``c + R p`` or the idle point."""
+    c = np.asarray(position, dtype=float)
+    tips = c + idle_offsets
+    active = list(grasp.active_probes)
+    if active:
+        ids = np.array([grasp.contacts[k] for k in active]) - 1
+        tips[active] = c + Rotation.from_quat(quat).apply(plan.contact_points[ids])
+    return [point_msg_from_point(t) for t in tips]
+
+
+def step_msg_from_step(step, plan: Plan, idle_offsets: np.ndarray) -> ManipulationStep:
+    """One core step → ``probe_msgs/ManipulationStep`` (SI), with tips and force set-points.
+
+    Parameters
+    ----------
+    step : RotateStep, GaitStep or TranslateStep
+    plan : Plan
+        The plan the step belongs to (contact points for the tips).
+    idle_offsets : ndarray, shape (4, 3) [µm]
+        See :func:`idle_tip_offsets`.
+    """
+    zero = Vector3()
+    forces = [zero] * N_PROBES
+    valid = [False] * N_PROBES
+    if step.kind is StepKind.ROTATE:
+        before = after = step.grasp
+        q_before, q_after = step.orientation_before, step.orientation_after
+        c_before = c_after = step.position
+        axis, angle, translation = vector3_msg_from_direction(step.axis_world), step.angle, zero
+    elif step.kind is StepKind.GAIT:
+        before, after = step.grasp_before, step.grasp_after
+        q_before = q_after = step.orientation
+        c_before = c_after = step.position
+        axis, angle, translation = zero, 0.0, zero
+        for k, f in enumerate(step.forces):
+            if f is not None:
+                forces[k], valid[k] = vector3_msg_from_force(f), True
+    else:
+        before = after = step.grasp
+        q_before = q_after = step.orientation
+        c_before, c_after = step.position_before, step.position_after
+        axis, angle = zero, 0.0
+        translation = vector3_msg_from_displacement(step.delta)
+    return ManipulationStep(
+        kind=_KIND_CODES[step.kind],
+        grasp_before=before.to_list(),
+        grasp_after=after.to_list(),
+        axis=axis,
+        angle=float(angle),
+        orientation_before=quaternion_msg_from_quat(q_before),
+        orientation_after=quaternion_msg_from_quat(q_after),
+        translation=translation,
+        position_before=point_msg_from_point(c_before),
+        position_after=point_msg_from_point(c_after),
+        tips_before=_tips(plan, before, q_before, c_before, idle_offsets),
+        tips_after=_tips(plan, after, q_after, c_after, idle_offsets),
+        forces=forces,
+        force_valid=valid,
+        cost=float(step.cost),
+    )
+
+
+def plan_msg_from_plan(
+    plan: Plan,
+    frame_id: str,
+    stamp: Time,
+    plan_id: str,
+    *,
+    object_radius: float | None = None,
+    retract_distances: Sequence[float] | None = None,
+) -> ManipulationPlan:
+    """A core :class:`Plan` → ``probe_msgs/ManipulationPlan`` (SI), every field filled.
+
+    Parameters
+    ----------
+    plan : Plan
+    frame_id : str
+        World frame name (``header.frame_id``).
+    stamp : builtin_interfaces.msg.Time
+        When the plan was made.
+    plan_id : str
+        Unique id of the plan.
+    object_radius, retract_distances : optional
+        Where idle tips are put (see the module docstring and :func:`idle_tip_offsets`).
+
+    Returns
+    -------
+    ManipulationPlan
+        Lengths in metres, forces in newtons; ``plan_json`` is the compact ``probe-plan/1``
+        document of the same plan (µm, µN).
+    """
+    offsets = idle_tip_offsets(plan, object_radius, retract_distances)
+    return ManipulationPlan(
+        header=Header(stamp=stamp, frame_id=frame_id),
+        plan_id=plan_id,
+        object_name=plan.object_name,
+        mesh=plan.mesh,
+        object_center=point_msg_from_point(plan.center_mesh),
+        probes=[
+            Probe(
+                id=k + 1,
+                axis=vector3_msg_from_direction(plan.probe_axes_world[k]),
+                half_angle=float(plan.probe_half_angles[k]),
+                length=float(plan.probe_lengths[k]) / UM_PER_M,
+            )
+            for k in range(N_PROBES)
+        ],
+        contacts=[
+            ContactPoint(
+                id=i + 1, point=point_msg_from_point(p), normal=vector3_msg_from_direction(n)
+            )
+            for i, (p, n) in enumerate(zip(plan.contact_points, plan.contact_normals, strict=True))
+        ],
+        start=pose_msg_from_pose(plan.start_position, plan.start_orientation),
+        goal=pose_msg_from_pose(plan.goal_position, plan.goal_orientation),
+        start_grasp=plan.start_grasp.to_list(),
+        steps=[step_msg_from_step(s, plan, offsets) for s in plan.steps],
+        cost_rotation=plan.cost_rotation,
+        cost_gait=plan.cost_gait,
+        cost_total=plan.cost_total,
+        plan_json=plan_to_json(plan, indent=None),
+    )
+
+
+def _grasp_from_msg(values, name: str) -> Grasp:
+    ids = [int(v) for v in values]
+    if len(ids) != N_PROBES or any(c < 0 for c in ids):
+        raise InvalidRequestError(f"{name} must be 4 contact ids >= 0 (0 = idle), got {ids}")
+    return Grasp(tuple(ids))
+
+
+def _step_from_msg(msg: ManipulationStep, index: int):
+    where = f"steps[{index}]"
+    before = _grasp_from_msg(msg.grasp_before, f"{where}.grasp_before")
+    q_before = unit_quat(quat_from_msg(msg.orientation_before), f"{where}.orientation_before")
+    c_before = point_from_msg(msg.position_before)
+    if msg.kind == ManipulationStep.KIND_ROTATE:
+        return RotateStep(
+            grasp=before,
+            axis_world=direction_from_msg(msg.axis),
+            angle=float(msg.angle),
+            orientation_before=q_before,
+            orientation_after=unit_quat(
+                quat_from_msg(msg.orientation_after), f"{where}.orientation_after"
+            ),
+            position=c_before,
+        )
+    if msg.kind == ManipulationStep.KIND_GAIT:
+        return GaitStep(
+            orientation=q_before,
+            grasp_before=before,
+            grasp_after=_grasp_from_msg(msg.grasp_after, f"{where}.grasp_after"),
+            forces=tuple(
+                force_from_msg(f) if ok else None
+                for f, ok in zip(msg.forces, msg.force_valid, strict=True)
+            ),
+            position=c_before,
+            gait_cost=float(msg.cost),
+        )
+    if msg.kind == ManipulationStep.KIND_TRANSLATE:
+        return TranslateStep(
+            grasp=before,
+            orientation=q_before,
+            position_before=c_before,
+            delta=displacement_from_msg(msg.translation),
+        )
+    raise InvalidRequestError(
+        f"{where}.kind must be 0 (rotate), 1 (gait) or 2 (translate), got {msg.kind}"
+    )
+
+
+def plan_from_plan_msg(msg: ManipulationPlan, *, use_json: bool = True) -> Plan:
+    """A ``probe_msgs/ManipulationPlan`` → core :class:`Plan` [µm, µN].
+
+    Parameters
+    ----------
+    msg : ManipulationPlan
+    use_json : bool
+        Parse ``plan_json`` when it is not empty (exact, and it carries every parameter and
+        the statistics). With False, or an empty ``plan_json``, the plan is rebuilt from the
+        message fields: parameters the message does not carry take the
+        :class:`PlannerParams` defaults, except ``half_angle`` (probe 1's) and ``gait_cost``
+        (the first gait step's cost); ``stats`` is empty; tips are not read (they are
+        derived).
+
+    Raises
+    ------
+    InvalidRequestError
+        Malformed JSON, probes that are not ids 1..4, contact ids that are not 1..n_c,
+        non-unit quaternions, unknown step kinds.
+    """
+    if use_json and msg.plan_json:
+        return plan_from_json(msg.plan_json)
+    probes = sorted(msg.probes, key=lambda p: p.id)
+    if [p.id for p in probes] != list(range(1, N_PROBES + 1)):
+        raise InvalidRequestError(f"plan probes must be ids 1..4, got {[p.id for p in msg.probes]}")
+    contacts = sorted(msg.contacts, key=lambda c: c.id)
+    if [c.id for c in contacts] != list(range(1, len(contacts) + 1)):
+        raise InvalidRequestError("plan contact ids must be 1..n_c")
+    gait_costs = [s.cost for s in msg.steps if s.kind == ManipulationStep.KIND_GAIT]
+    defaults = PlannerParams()
+    try:
+        params = defaults.with_(
+            half_angle=float(probes[0].half_angle) or defaults.half_angle,
+            gait_cost=float(gait_costs[0]) if gait_costs else defaults.gait_cost,
+        )
+    except ConfigError as exc:
+        raise InvalidRequestError(f"plan message has bad parameters: {exc}") from None
+    start_position, start_q = pose_from_msg(msg.start)
+    goal_position, goal_q = pose_from_msg(msg.goal)
+    return Plan(
+        object_name=msg.object_name,
+        mesh=msg.mesh,
+        center_mesh=point_from_msg(msg.object_center),
+        params=params,
+        probe_axes_world=np.array([direction_from_msg(p.axis) for p in probes]),
+        probe_half_angles=np.array([p.half_angle for p in probes], dtype=float),
+        probe_lengths=np.array([p.length * UM_PER_M for p in probes], dtype=float),
+        contact_points=np.array([point_from_msg(c.point) for c in contacts]).reshape(-1, 3),
+        contact_normals=np.array([direction_from_msg(c.normal) for c in contacts]).reshape(-1, 3),
+        start_orientation=unit_quat(start_q, "start.orientation"),
+        start_position=start_position,
+        start_grasp=_grasp_from_msg(msg.start_grasp, "start_grasp"),
+        goal_orientation=unit_quat(goal_q, "goal.orientation"),
+        goal_position=goal_position,
+        steps=tuple(_step_from_msg(s, i) for i, s in enumerate(msg.steps)),
+        stats={},
+    )
