@@ -17,6 +17,7 @@ from probe_planner.core.contacts import (
     SUPPORT_TOL_FRACTION,
     ContactSet,
     sample_contacts,
+    support_function,
 )
 from probe_planner.core.errors import InvalidRequestError
 from probe_planner.core.mesh import load_object
@@ -238,10 +239,61 @@ def test_concave_faces_are_never_contacts(tmp_path):
     obj = _solid(tmp_path, trimesh.boolean.difference([block, slot], engine="manifold"), "slot")
     contacts = sample_contacts(obj, 200, np.random.default_rng(0), min_spacing=15.0)
     assert contacts.n > 30
-    in_slot = (np.abs(contacts.points[:, 0]) < 30.0 + 1e-9) & (contacts.points[:, 2] > 20.0 - 1e-9)
-    slot_centre = obj.mesh.centroid  # O is the centre of mass, below the slot
-    assert not in_slot.any(), slot_centre
+    # Slot floor (z = 20) and walls (|x| = 30), in the mesh file's coordinates.
+    p = contacts.points + obj.center_mesh
+    in_slot = (np.abs(p[:, 0]) <= 30.0 + 1e-9) & (p[:, 2] >= 20.0 - 1e-9)
+    assert not in_slot.any()
     assert np.all(_tangent_slack(obj, contacts) <= SUPPORT_TOL_FRACTION * obj.radius)
+    # The two top faces beside the slot do carry contacts.
+    assert np.any(np.isclose(p[:, 2], 50.0) & (np.abs(p[:, 0]) > 30.0))
+
+
+def _synthetic(kind: str) -> trimesh.Trimesh:
+    if kind == "coarse_cylinder":  # 22.5° creases: every side facet is a flat region
+        return trimesh.creation.cylinder(radius=100.0, height=150.0, sections=16)
+    if kind == "fine_cylinder":  # 0.36° facets chain below flat_tolerance: still curved
+        return trimesh.creation.cylinder(radius=100.0, height=150.0, sections=1000)
+    if kind == "annulus":
+        return trimesh.creation.annulus(r_min=40.0, r_max=120.0, height=60.0, sections=128)
+    if kind == "capsule":
+        return trimesh.creation.capsule(height=200.0, radius=60.0, count=[32, 32])
+    raise AssertionError(kind)
+
+
+@pytest.mark.parametrize("kind", ["coarse_cylinder", "fine_cylinder", "annulus", "capsule"])
+def test_oracles_on_synthetic_solids(tmp_path, kind):
+    obj = _solid(tmp_path, _synthetic(kind), kind)
+    contacts = sample_contacts(obj, None, np.random.default_rng(11))
+    assert contacts.n == DEFAULT_N_CONTACTS
+    assert np.all(_tangent_slack(obj, contacts) <= SUPPORT_TOL_FRACTION * obj.radius)
+    assert pdist(contacts.points).min() >= contacts.min_spacing * (1 - 1e-12)
+    segments = _clearance_edges(obj)
+    if len(segments):
+        d = _distance_to_segments(contacts.points, segments)
+        assert d.min() >= contacts.edge_clearance * (1 - 1e-9)
+    eps = 0.01 * obj.radius
+    assert not obj.mesh.contains(contacts.points + eps * contacts.normals).any()
+    assert obj.mesh.contains(contacts.points - eps * contacts.normals).all()
+    side = np.abs(contacts.normals[:, 2]) < 0.5
+    if kind == "coarse_cylinder":
+        assert set(contacts.kind.tolist()) == {"flat"}
+    if kind == "fine_cylinder":
+        assert side.any() and set(contacts.kind[side].tolist()) == {"curved"}
+        assert set(contacts.kind[~side].tolist()) == {"flat"}
+
+
+@pytest.mark.parametrize("name", [*NAMES, "cube"])
+def test_support_function_matches_brute_force(name, objects):
+    if name == "cube":  # many ties: directions along the axes hit whole faces
+        hull = trimesh.creation.box((80.0, 80.0, 80.0))
+    else:
+        hull = objects[name].mesh.convex_hull
+    rng = np.random.default_rng(7)
+    u = rng.normal(size=(3000, 3))
+    u = np.vstack([u, np.eye(3), -np.eye(3), hull.face_normals, -hull.face_normals])
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    brute = np.max(u @ np.asarray(hull.vertices).T, axis=1)
+    np.testing.assert_allclose(support_function(u, hull), brute, rtol=0, atol=1e-9)
 
 
 # --- records and validation -------------------------------------------------------------
@@ -308,3 +360,12 @@ def test_bad_arguments(objects, kwargs, match):
 def test_obj_must_be_object_model():
     with pytest.raises(InvalidRequestError, match="ObjectModel"):
         sample_contacts("cam", 10, np.random.default_rng(0))
+
+
+def test_no_room_at_all_gives_empty_set(objects):
+    obj = objects["cam"]
+    contacts = sample_contacts(obj, 10, np.random.default_rng(0), edge_clearance=obj.radius)
+    assert contacts.n == 0
+    assert contacts.shortfall == 10
+    assert contacts.points.shape == (0, 3)
+    assert contacts.to_list() == []

@@ -19,6 +19,7 @@ from mcap.records import Chunk
 from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from mcap_ros2._vendor.rosidl_adapter.parser import parse_message_string
+
 from probe_cell.errors import MessageDefinitionError, RecordingError
 from probe_cell.mcap_io import (
     CdrMcapWriter,

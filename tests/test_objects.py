@@ -175,6 +175,8 @@ def test_resolve_inside_objects_dir(objects_dir, request_name, expected):
         ("gear", "no such mesh file"),
         ("", "non-empty"),
         ("a\0b.ply", "NUL"),
+        (".", "does not name a file"),
+        ("sub/.", "no such mesh file"),  # a directory is not a mesh file
     ],
 )
 def test_resolve_refuses(objects_dir, request_name, match):

@@ -28,7 +28,7 @@ def cache_dir(tmp_path_factory):
 @pytest.fixture(scope="module", params=[False, True], ids=["no-adhesion", "adhesion"])
 def planner(request, cache_dir):
     params = PlannerParams(adhesion=request.param)
-    return Planner(load_bundled("bracket"), default_probe_set(), params, cache_dir=cache_dir)
+    return Planner(load_bundled("cam"), default_probe_set(), params, cache_dir=cache_dir)
 
 
 def _random_requests(seed: int, n: int):
@@ -153,7 +153,7 @@ def test_sampled_rotation_edges_pass_the_checker(planner, plan_checker):
 
 
 def test_adhesion_only_removes_gait_edges(cache_dir):
-    obj, probes = load_bundled("bracket"), default_probe_set()
+    obj, probes = load_bundled("cam"), default_probe_set()
     free = Planner(obj, probes, PlannerParams(adhesion=False), cache_dir=cache_dir).graph
     adh = Planner(obj, probes, PlannerParams(adhesion=True), cache_dir=cache_dir).graph
     assert free.stats.nodes == adh.stats.nodes

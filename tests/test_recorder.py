@@ -17,6 +17,7 @@ import time
 
 import pytest
 from mcap.reader import make_reader
+
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import (
     iter_decoded_messages,

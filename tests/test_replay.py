@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import CdrMcapWriter
 

@@ -14,6 +14,8 @@ import numpy as np
 import pytest
 from mcap_ros2._dynamic import serialize_dynamic
 from PIL import Image
+from scipy.spatial.transform import Rotation
+
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import CdrMcapWriter, run_metadata
 from probe_cell.review import (
@@ -24,7 +26,6 @@ from probe_cell.review import (
     step_segments,
 )
 from probe_cell.schemas import message_definition
-from scipy.spatial.transform import Rotation
 
 TYPES = {
     "/tip_poses": "geometry_msgs/msg/PoseArray",

@@ -105,8 +105,7 @@ def _depth_lp(G, target, f_max=F_MAX, batch=150):
         c = np.tile(np.concatenate([np.zeros(m), [-1.0]]), nb)
         # δ may go negative (outside points); its lower bound only keeps the LP bounded
         bounds = [
-            (None, None) if i % (m + 1) < m else (-100 * f_max, f_max)
-            for i in range(nb * (m + 1))
+            (None, None) if i % (m + 1) < m else (-100 * f_max, f_max) for i in range(nb * (m + 1))
         ]
         x = _solve_blocks(c, a_ub, b_ub, a_eq, tg.ravel(), bounds)
         out.append(x.reshape(nb, m + 1)[:, -1])
@@ -121,7 +120,9 @@ def _radial_lp(G, d, t_max, f_max=F_MAX, batch=150):
     for s in range(0, len(G), batch):
         g, dd = G[s : s + batch], d[s : s + batch]
         nb = len(g)
-        a_eq = sp.block_diag([np.hstack([gi, -di[:, None]]) for gi, di in zip(g, dd)], "csc")
+        a_eq = sp.block_diag(
+            [np.hstack([gi, -di[:, None]]) for gi, di in zip(g, dd, strict=True)], "csc"
+        )
         a_ub = sp.block_diag([np.hstack([sums, np.zeros((3, 1))])] * nb, format="csc")
         b_ub = np.full(3 * nb, f_max)
         c = np.tile(np.concatenate([np.zeros(m), [-1.0]]), nb)

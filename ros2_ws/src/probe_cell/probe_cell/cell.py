@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="probe-cell",
         description="Plan, execute (simulated driver), record (MCAP) and review one run.",
     )
-    p.add_argument("--object", default="bracket", help="bundled object name")
+    p.add_argument("--object", default="cam", help="bundled object name")
     p.add_argument(
         "--start", type=_quat, default=(0.0, 0.0, 0.0, 1.0), help="start orientation x,y,z,w"
     )

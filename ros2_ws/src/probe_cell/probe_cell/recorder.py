@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
+import signal
 import sys
 import threading
 import time
@@ -24,10 +26,11 @@ from typing import IO
 
 import rclpy
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rclpy.signals import SignalHandlerOptions
 
 from probe_cell.errors import MessageDefinitionError, RecordingError
 from probe_cell.mcap_io import (
@@ -400,8 +403,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     topics = _parse_topics(args.topics)
     meta = _parse_metadata(args.metadata)
 
-    rclpy.init(args=["probe-recorder", *ros_args])
+    # Our own SIGINT/SIGTERM handlers: rclpy's would shut the context down under a spinning
+    # executor (an RCLError race); a flag lets the loop end and the file be finished.
+    rclpy.init(args=["probe-recorder", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     node = rclpy.create_node("probe_recorder")
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     counts: dict[str, int] = {}
     try:
         with open(args.output, "wb") as stream:
@@ -422,18 +433,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                 return 2
             # Line-buffered readiness line: process supervisors and tests wait for it.
             print(f"probe-recorder: recording {', '.join(topics)} to {args.output}", flush=True)
+            deadline = math.inf if args.duration is None else time.monotonic() + args.duration
             try:
-                if args.duration is None:
-                    rclpy.spin(node)
-                else:
-                    deadline = time.monotonic() + args.duration
-                    while rclpy.ok() and time.monotonic() < deadline:
-                        rclpy.spin_once(node, timeout_sec=min(0.1, args.duration))
+                while not stop.is_set() and time.monotonic() < deadline:
+                    executor.spin_once(timeout_sec=0.1)
             except (KeyboardInterrupt, ExternalShutdownException):
                 pass
             finally:
                 counts = recorder.close()
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     total = sum(counts.values())

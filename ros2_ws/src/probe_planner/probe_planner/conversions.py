@@ -290,7 +290,7 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
 
     grasp = [int(c) for c in req.start_grasp]
     start_grasp = None
-    if len(grasp) >= 3:
+    if len(grasp) == N_PROBES:
         if any(c < 0 for c in grasp):
             problems.append(f"start_grasp entries must be contact ids >= 0 (0 = idle), got {grasp}")
         else:

@@ -346,9 +346,14 @@ def main(args=None) -> int:
     """Console script ``probe-planner``; with no arguments it serves the bundled objects."""
     argv = sys.argv if args is None else args
     extra = remove_ros_args(argv)[1:]
+    if extra and extra[0] in ("-h", "--help"):
+        print(_USAGE)
+        return 0
     if extra:
-        print(_USAGE, file=sys.stdout if extra[0] in ("-h", "--help") else sys.stderr)
-        return 0 if extra[0] in ("-h", "--help") else 2
+        print(
+            f"{_USAGE}\nprobe-planner: unrecognised arguments: {' '.join(extra)}", file=sys.stderr
+        )
+        return 2
     rclpy.init(args=argv)
     node = None
     try:

@@ -31,9 +31,10 @@ The sampler, :func:`sample_contacts`, works in four stages.
    Sainte-Laguë rule on the regions' usable areas (larger regions get more points, in
    proportion), and no region takes more than ``max_region_share · n_target`` points
    while other regions can still take one. In a flat region the first point is the grid
-   point nearest the region's centroid and later ones are the grid points farthest from
-   all points chosen so far; in a curved region points are taken in random order (dart
-   throwing). Every new point keeps ``min_spacing`` from all points already chosen.
+   point nearest the centroid of its still-available grid points and later ones are the
+   grid points farthest from all points chosen so far; in a curved region points are
+   taken in the random order they were drawn (dart throwing). Every new point keeps
+   ``min_spacing`` from all points already chosen.
 
 If the object cannot host ``n_target`` points under these constraints, the sampler
 returns as many as fit, without a warning; :attr:`ContactSet.shortfall` says how many are
@@ -189,7 +190,7 @@ class ContactSet:
 
 
 @dataclass(frozen=True)
-class _Regions:
+class SurfaceRegions:
     """Surface analysis of a mesh: supporting faces, regions, clearance edges."""
 
     supporting: np.ndarray  # (n_f,) bool
@@ -303,9 +304,10 @@ def sample_contacts(
         plane_tol=PLANE_TOL_FRACTION * radius,
     )
     cand = _candidates(mesh, regions, spacing, clearance, rng)
-    chosen = _select(cand, regions, n_target, spacing, share, rng)
+    chosen = _select(cand, regions, n_target, spacing, share)
 
-    order = np.lexsort((chosen, cand.region[chosen]))  # group by region, keep pick order
+    # Ids grouped by region (flat regions first), in pick order within a region.
+    order = np.lexsort((np.arange(len(chosen)), cand.region[chosen]))
     chosen = chosen[order]
     points = cand.points[chosen]
     normals = cand.normals[chosen]
@@ -414,7 +416,7 @@ def analyse_surface(
     min_flat_width: float,
     support_tol: float,
     plane_tol: float,
-) -> _Regions:
+) -> SurfaceRegions:
     """Find the supporting faces, group them into flat and curved regions.
 
     Parameters
@@ -431,7 +433,7 @@ def analyse_surface(
 
     Returns
     -------
-    _Regions
+    SurfaceRegions
         Per-face support flags and region labels, per-region data, clearance edges.
     """
     vertices = np.asarray(mesh.vertices)
@@ -541,7 +543,7 @@ def analyse_surface(
     if len(odd):
         segments = np.concatenate([segments, vertices[odd]])
 
-    return _Regions(
+    return SurfaceRegions(
         supporting=supporting,
         face_region=face_region,
         region_flat=np.concatenate(
@@ -572,7 +574,7 @@ class _Candidates:
 
 def _candidates(
     mesh: trimesh.Trimesh,
-    regions: _Regions,
+    regions: SurfaceRegions,
     spacing: float,
     clearance: float,
     rng: np.random.Generator,
@@ -766,7 +768,7 @@ def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.n
     return np.linalg.norm(p - (a + t[:, None] * ab), axis=1)
 
 
-def _coverage_regions(regions: _Regions, has_cand: np.ndarray, n_target: int) -> np.ndarray:
+def _coverage_regions(regions: SurfaceRegions, has_cand: np.ndarray, n_target: int) -> np.ndarray:
     """Regions that get a first point.
 
     All regions with candidates if there are at most ``n_target``; otherwise
@@ -790,20 +792,15 @@ def _coverage_regions(regions: _Regions, has_cand: np.ndarray, n_target: int) ->
 
 def _select(
     cand: _Candidates,
-    regions: _Regions,
+    regions: SurfaceRegions,
     n_target: int,
     spacing: float,
     share: float,
-    rng: np.random.Generator,
 ) -> np.ndarray:
     """Pick up to ``n_target`` candidate indices (see the module docstring, stage 4)."""
     n_regions = len(regions.region_area)
     m = len(cand.points)
     valid = np.ones(m, dtype=bool)
-    # Dart-throwing order for curved regions; grid order is irrelevant for flat ones.
-    order = rng.permutation(m)
-    rank = np.empty(m, dtype=np.int64)
-    rank[order] = np.arange(m)
     mindist = np.full(m, np.inf)  # distance of each candidate to the chosen points
     chosen: list[int] = []
     seats = np.zeros(n_regions, dtype=np.int64)
@@ -822,7 +819,8 @@ def _select(
             else:
                 pick = idx[np.argmax(mindist[idx])]
         else:
-            pick = idx[np.argmin(rank[idx])]
+            # Curved candidates were drawn i.i.d.: index order is a random order.
+            pick = idx[0]
         chosen.append(int(pick))
         seats[r] += 1
         d = np.linalg.norm(cand.points - cand.points[pick], axis=1)

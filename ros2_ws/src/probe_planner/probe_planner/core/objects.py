@@ -224,6 +224,8 @@ def resolve_object(name_or_path: str, objects_dir: str | pathlib.Path | None = N
         raise UnknownObjectError(
             f"object path {name_or_path!r} contains '..'; it must stay inside the objects directory"
         )
+    if not rel.name or rel.name == ".":
+        raise UnknownObjectError(f"object path {name_or_path!r} does not name a file")
     root = pathlib.Path(objects_dir).resolve()
     tries = (
         [rel]

@@ -40,8 +40,9 @@ Tolerances (conservative: the boundary counts as "not stable")
 * Force closure iff ``epsilon > FC_TOL * f_max`` (``FC_TOL = 1e-9``).
 * Pull-off resisted iff ``-w_po`` lies at least ``PULLOFF_TOL * f_max`` inside ``P``
   (``PULLOFF_TOL = 1e-9``), measured as Euclidean distance in the scaled wrench space.
-* ``solve_grasp_forces`` accepts an OSQP solution only if, after clipping to the bounds,
-  the equilibrium residual (∞-norm, scaled wrench) is at most ``1e-6 * f_max``.
+* ``solve_grasp_forces`` accepts a solution (OSQP, or the exact NNLS fallback when OSQP's
+  fails) only if, after clipping to the bounds, the equilibrium residual (∞-norm, scaled
+  wrench) is at most ``FORCE_RESIDUAL_TOL * f_max`` (1e-6).
 """
 
 from __future__ import annotations
@@ -59,8 +60,8 @@ from probe_planner.core.errors import InvalidRequestError
 
 __all__ = [
     "FC_TOL",
-    "PULLOFF_TOL",
     "FORCE_RESIDUAL_TOL",
+    "PULLOFF_TOL",
     "StabilityTable",
     "force_closure",
     "friction_pyramid",
@@ -267,7 +268,7 @@ def _candidates(p: np.ndarray, e: np.ndarray, n: np.ndarray, full: bool) -> np.n
     edge_dirs, face_normals = _face_data(e, n)  # (T,3,2S,3), (T,3,S+1,3)
     parts = []
     pairs = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
-    for a, b, c in pairs:
+    for a, b, _ in pairs:
         # (3, 2, 0): rotation about the line through contacts a and b.
         r = p[:, b] - p[:, a]
         parts.append(np.concatenate([np.cross(p[:, a], r), r], axis=-1)[:, None, :])
@@ -743,8 +744,10 @@ def solve_grasp_forces(
     -------
     forces : ndarray, shape (m, 3) [µN] or None
         Force each probe applies ON THE OBJECT, object frame (rotate to world with R).
-        None when the QP is infeasible, or OSQP's answer fails the check (equilibrium
-        residual <= FORCE_RESIDUAL_TOL·f_max after clipping to the bounds).
+        Every returned solution is checked: edge magnitudes clipped to ``λ >= 0`` and
+        ``Σ_j λ_kj <= f_max`` (so each force is inside its inscribed pyramid and
+        ``|f_k| <= f_max`` exactly), equilibrium residual (∞-norm, scaled wrench) <=
+        ``FORCE_RESIDUAL_TOL·f_max``. None when no checked solution exists (infeasible QP).
     """
     _check_scalars(mu, f_max, sides, torque_scale)
     p, n = _as_vectors("points", points, (3,)), _as_normals("normals", normals, (3,))
@@ -794,8 +797,6 @@ def _ldp_osqp(C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
         polishing=True,
         eps_abs=1e-10,
         eps_rel=1e-10,
-        eps_prim_inf=1e-15,
-        eps_dual_inf=1e-15,
         adaptive_rho_interval=25,
         max_iter=20000,
     )
