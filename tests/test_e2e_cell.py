@@ -89,6 +89,10 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     assert not any(
         s.state in (ExecutionStatus.STATE_REJECTED, ExecutionStatus.STATE_FAILED) for s in statuses
     )
+    # The recorder receives what we receive: once 30 more samples (0.3 s at 100 Hz) reached
+    # us after the end, the final poses have reached it too.
+    n_done = len(statuses)
+    ros_context.wait_for(lambda: len(statuses) >= n_done + 30, 30, "samples after the end")
 
     # Stop the driver (its idle stream would mix with the replay) and the recorder.
     driver.popen.terminate()
@@ -165,8 +169,8 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     ros_context.wait_for(
         lambda: len(received) >= len(expected) or not replay.alive(), 120, "the replayed tip poses"
     )
-    ros_context.wait_for(lambda: len(received) >= len(expected), 10, "the last replayed poses")
-    assert len(received) == len(expected)
+    ros_context.wait_for(lambda: len(received) >= len(expected) or not replay.alive(), 30, "the last replayed poses")
+    assert len(received) == len(expected), (len(received), len(expected), replay.output()[-1500:])
     for a, b in zip(received, expected, strict=True):
         assert (a.header.stamp.sec, a.header.stamp.nanosec) == (
             b.header.stamp.sec,

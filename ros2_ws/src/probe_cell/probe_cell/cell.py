@@ -1,10 +1,11 @@
 """``probe-cell``: the whole cell in one process — plan, execute, record, review.
 
 Runs the planner node, the simulated driver and the MCAP recorder in one process (one
-private rclpy context, one multi-threaded executor), asks ``/plan`` for a reorientation of
-a bundled object with ``execute=true``, waits for the driver to finish, closes the
-recording and renders the review. Everything goes over real ROS topics and services, so
-the recording is the same as with the nodes in separate processes.
+private rclpy context; each node spins its own single-threaded executor in its own thread,
+so that a graph build in the planner does not starve the driver's control ticks). It asks
+``/plan`` for a reorientation of a bundled object with ``execute=true``, waits for the
+driver to finish, closes the recording and renders the review. Everything goes over real
+ROS topics and services, so the recording is the same as with separate processes.
 
 Example::
 
@@ -27,7 +28,7 @@ import rclpy
 from geometry_msgs.msg import Point, Quaternion
 from probe_msgs.msg import ExecutionStatus
 from probe_msgs.srv import Plan as PlanSrv
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from scipy.spatial.transform import Rotation
 
@@ -102,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
 
     context = rclpy.Context()
     rclpy.init(args=None, context=context)
-    executor = MultiThreadedExecutor(num_threads=4, context=context)
+    executors: list[SingleThreadedExecutor] = []
     nodes = []
     status = {"state": None, "last": None}
     done = threading.Event()
@@ -116,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
         client_node = rclpy.create_node("probe_cell_client", context=context)
         nodes = [planner, driver, rec_node, client_node]
         for n in nodes:
-            executor.add_node(n)
+            ex = SingleThreadedExecutor(context=context)
+            ex.add_node(n)
+            executors.append(ex)
 
         def on_status(msg: ExecutionStatus) -> None:
             key = (msg.state, msg.step_index)
@@ -135,14 +138,15 @@ def main(argv: list[str] | None = None) -> int:
                 done.set()
 
         client_node.create_subscription(ExecutionStatus, "execution_status", on_status, 50)
-        spin = threading.Thread(target=executor.spin, daemon=True)
+        spinners = [threading.Thread(target=ex.spin, daemon=True) for ex in executors]
         with open(mcap_path, "wb") as fh:
             recorder = McapRecorder(
                 rec_node,
                 fh,
                 run_metadata={"object": args.object, "command": " ".join(sys.argv)},
             )
-            spin.start()
+            for t in spinners:
+                t.start()
             cli = client_node.create_client(PlanSrv, "plan")
             if not cli.wait_for_service(timeout_sec=30.0):
                 _log("the /plan service did not come up")
@@ -204,7 +208,8 @@ def main(argv: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130
     finally:
-        executor.shutdown(timeout_sec=2.0)
+        for ex in executors:
+            ex.shutdown(timeout_sec=2.0)
         for n in nodes:
             n.destroy_node()
         rclpy.try_shutdown(context=context)

@@ -41,7 +41,7 @@ from probe_planner.core.errors import CacheError
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.sampling import OrientationSet, sample_orientations
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 N_PROBES = 4
 #: The six probe pairs (k < k'), and their code in ``PAIR_CODE[k, k']``.
 PAIRS = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)], dtype=np.int64)
@@ -662,32 +662,41 @@ def _assemble(oset, node_orient, rot_src, rot_dst, gait_src, gait_dst, gait_cost
 
 # --------------------------------------------------------------------------------------
 # Cache
+#
+# One .npz per graph holds the graph *and* the orientation-independent stability tables,
+# so a reload skips every expensive step (only the contact sampling, ~0.1 s, is redone:
+# the key is computed from its result, so a changed sampler never reuses a stale file).
 
 
-def cache_key(cell: CellModel, object_digest: str) -> str:
+def cache_key(
+    points_object: np.ndarray,
+    normals_object: np.ndarray,
+    axes_world: np.ndarray,
+    half_angles: np.ndarray,
+    params: PlannerParams,
+    torque_scale: float,
+    object_digest: str,
+) -> str:
     """Hex digest naming a graph: object, contacts, probes, parameters, code version."""
     h = hashlib.sha256()
-    h.update(
-        json.dumps(
-            {
-                "version": CACHE_VERSION,
-                "object": object_digest,
-                "params": cell.params.to_dict(),
-                "torque_scale": cell.torque_scale,
-            },
-            sort_keys=True,
-        ).encode()
-    )
-    for arr in (cell.points_object, cell.normals_object, cell.axes_world, cell.half_angles):
+    meta = {
+        "version": CACHE_VERSION,
+        "object": object_digest,
+        "params": params.to_dict(),
+        "torque_scale": float(torque_scale),
+    }
+    h.update(json.dumps(meta, sort_keys=True).encode())
+    for arr in (points_object, normals_object, axes_world, half_angles):
         h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
     return h.hexdigest()
 
 
 def save_graph(graph: ManipulationGraph, path: Path, key: str) -> None:
-    """Write the graph arrays to ``path`` (uncompressed .npz: reload is a memcpy)."""
+    """Write graph and stability tables to ``path`` (uncompressed .npz: reload is a copy)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".tmp{os.getpid()}")
+    table = graph.cell.stability
     arrays = {
         "key": np.array(key),
         "stats": np.array(json.dumps(graph.stats.to_dict())),
@@ -697,13 +706,27 @@ def save_graph(graph: ManipulationGraph, path: Path, key: str) -> None:
         "indices": graph.adjacency.indices,
         "data": graph.adjacency.data,
         "edge_src": graph.edge_src,
+        "triples": table.triples,
+        "is_fc": table.is_fc,
+        "quality": table.quality,
     }
+    if graph.cell.pulloff is not None:
+        arrays["pulloff"] = graph.cell.pulloff
     with open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
     os.replace(tmp, path)  # atomic: a crash never leaves a half-written cache file
 
 
-def load_graph(cell: CellModel, path: Path, key: str) -> ManipulationGraph:
+def load_graph(
+    path: Path,
+    key: str,
+    points_object: np.ndarray,
+    normals_object: np.ndarray,
+    axes_world: np.ndarray,
+    half_angles: np.ndarray,
+    params: PlannerParams,
+    torque_scale: float,
+) -> ManipulationGraph:
     """Read a graph written by :func:`save_graph`; CacheError if it does not match."""
     t0 = time.perf_counter()
     try:
@@ -716,14 +739,36 @@ def load_graph(cell: CellModel, path: Path, key: str) -> ManipulationGraph:
             n = len(node_orient)
             adjacency = sp.csr_matrix((z["data"], z["indices"], z["indptr"]), shape=(n, n))
             edge_src = z["edge_src"]
-    except (OSError, KeyError, ValueError) as exc:
+            table = stability.StabilityTable(
+                triples=z["triples"],
+                is_fc=z["is_fc"],
+                quality=z["quality"],
+                n_contacts=len(points_object),
+                mu=params.mu,
+                f_max=params.f_max,
+                sides=params.pyramid_sides,
+                torque_scale=float(torque_scale),
+            )
+            pulloff = z["pulloff"] if "pulloff" in z.files else None
+    except (OSError, KeyError, ValueError, EOFError) as exc:
         raise CacheError(f"cannot read graph cache {path}: {exc}") from None
-    params = cell.params
+    if params.adhesion and pulloff is None:
+        raise CacheError(f"cache file {path} lacks the adhesion table")
+    cell = CellModel(
+        points_object=np.ascontiguousarray(points_object, dtype=float),
+        normals_object=np.ascontiguousarray(normals_object, dtype=float),
+        axes_world=np.asarray(axes_world, dtype=float),
+        half_angles=np.asarray(half_angles, dtype=float),
+        params=params,
+        torque_scale=float(torque_scale),
+        stability=table,
+        pulloff=pulloff,
+    )
     oset = sample_orientations(params.sampling, params.generations, params.theta_samp)
     stats.update(build_time_s=time.perf_counter() - t0, from_cache=True)
     return ManipulationGraph(
         cell=cell,
-        catalogue=make_grasp_catalogue(cell.stability),
+        catalogue=make_grasp_catalogue(table),
         orientations=oset,
         node_orient=node_orient,
         node_grasp=node_grasp,
@@ -734,29 +779,38 @@ def load_graph(cell: CellModel, path: Path, key: str) -> ManipulationGraph:
 
 
 def load_or_build_graph(
-    cell: CellModel,
+    points_object: np.ndarray,
+    normals_object: np.ndarray,
+    axes_world: np.ndarray,
+    half_angles: np.ndarray,
+    params: PlannerParams,
+    torque_scale: float,
     object_digest: str,
     cache_dir: Path | None,
     progress: Progress = _quiet,
 ) -> ManipulationGraph:
-    """Reload the graph from ``cache_dir`` when its key matches, else build and store it."""
-    if cache_dir is None:
-        return build_graph(cell, progress)
-    key = cache_key(cell, object_digest)
-    path = Path(cache_dir) / f"graph-{key[:24]}.npz"
-    if path.exists():
+    """Reload graph and tables from ``cache_dir`` when the key matches, else build and store.
+
+    The cell (stability tables included) is ``graph.cell``.
+    """
+    inputs = (points_object, normals_object, axes_world, half_angles, params, torque_scale)
+    key = cache_key(*inputs, object_digest)
+    path = None if cache_dir is None else Path(cache_dir) / f"graph-{key[:24]}.npz"
+    if path is not None and path.exists():
         try:
-            graph = load_graph(cell, path, key)
+            graph = load_graph(path, key, *inputs)
             progress(f"graph loaded from cache {path} in {graph.stats.build_time_s:.2f} s")
             return graph
         except CacheError as exc:
             progress(f"ignoring unusable cache: {exc}; rebuilding")
+    cell = make_cell_model(*inputs, progress=progress)
     graph = build_graph(cell, progress)
-    try:
-        save_graph(graph, path, key)
-        progress(f"graph cached in {path}")
-    except OSError as exc:
-        progress(f"could not write graph cache {path}: {exc}")
+    if path is not None:
+        try:
+            save_graph(graph, path, key)
+            progress(f"graph cached in {path}")
+        except OSError as exc:
+            progress(f"could not write graph cache {path}: {exc}")
     return graph
 
 

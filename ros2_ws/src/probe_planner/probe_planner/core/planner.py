@@ -139,18 +139,18 @@ class Planner:
             contacts = sample_contacts(obj, self.params.n_contacts, rng)
         self.contacts = contacts
         progress(f"{obj.name}: {contacts.n} contact points ({time.perf_counter() - t0:.2f} s)")
-        self.cell = graph_mod.make_cell_model(
+        self.graph = graph_mod.load_or_build_graph(
             contacts.points,
             contacts.normals,
             probes.axes_world,
             probes.half_angles,
             self.params,
-            torque_scale=float(obj.radius),
+            float(obj.radius),
+            obj.digest,
+            cache_dir,
             progress=progress,
         )
-        self.graph = graph_mod.load_or_build_graph(
-            self.cell, obj.digest, cache_dir, progress=progress
-        )
+        self.cell = self.graph.cell
         self.oset = self.graph.orientations
         self.catalogue = self.graph.catalogue
         # Nodes are sorted by orientation: ranges give each orientation's grasps.
