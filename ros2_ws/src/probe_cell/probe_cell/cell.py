@@ -34,6 +34,7 @@ from scipy.spatial.transform import Rotation
 
 from probe_cell.recorder import McapRecorder
 from probe_cell.review import render_review
+from probe_planner.dds import apply_dds_defaults
 
 #: Default reorientation of the demo: 120° about a tilted axis (needs finger gaits).
 DEFAULT_GOAL = tuple(
@@ -102,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     mcap_path = out / "run.mcap"
 
     context = rclpy.Context()
+    apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=None, context=context)
     executors: list[SingleThreadedExecutor] = []
     nodes = []

@@ -44,6 +44,7 @@ from probe_cell.mcap_io import (
 )
 from probe_cell.schemas import header_stamp_ns, normalize_type_name, schema_name
 from probe_planner.core.errors import PlannerError
+from probe_planner.dds import apply_dds_defaults
 
 __all__ = [
     "CELL_TOPICS",
@@ -405,6 +406,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     # Our own SIGINT/SIGTERM handlers: rclpy's would shut the context down under a spinning
     # executor (an RCLError race); a flag lets the loop end and the file be finished.
+    apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=["probe-recorder", *ros_args], signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {

@@ -22,6 +22,7 @@ from rclpy.node import Node
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import RecordedMessage, Source, iter_raw_messages
 from probe_cell.recorder import message_class, recording_qos
+from probe_planner.dds import apply_dds_defaults
 
 __all__ = ["ReplayReport", "Replayer", "main"]
 
@@ -221,6 +222,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
 
+    apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=["probe-replay", *ros_args])
     node = rclpy.create_node("probe_replay")
     status = 0

@@ -39,6 +39,7 @@ from probe_driver_sim.conversions import (
 from probe_driver_sim.driver import ExecutionState, SimulatedDriver
 from probe_driver_sim.errors import DriverConfigError, PlanRejectedError
 from probe_driver_sim.motion import home_tips_world, probe_quaternion_from_axis
+from probe_planner.dds import apply_dds_defaults
 
 QOS_DEPTH = 10
 
@@ -167,6 +168,7 @@ class DriverSimNode(Node):
 
 def main(args=None) -> int:
     """Console script ``probe-driver-sim`` (ROS arguments: ``--ros-args -p time_scale:=20``)."""
+    apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=args)
     node = None
     try:

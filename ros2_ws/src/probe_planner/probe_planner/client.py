@@ -43,6 +43,7 @@ from probe_planner.conversions import (
 )
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.params import SAMPLINGS
+from probe_planner.dds import apply_dds_defaults
 
 #: Error codes of a request the caller has to fix (exit status 2).
 BAD_REQUEST_CODES = ("INVALID_REQUEST", "UNKNOWN_OBJECT", "BAD_MESH", "INELIGIBLE_GRASP")
@@ -199,6 +200,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # A private context: the client may run next to other nodes in one process (tests).
     context = Context()
+    apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=full, context=context, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     executor = None

@@ -59,6 +59,7 @@ from probe_planner.core.objects import resolve_object
 from probe_planner.core.params import SAMPLINGS, PlannerParams
 from probe_planner.core.planner import Planner
 from probe_planner.core.probes import ProbeSet, default_probe_set, load_probe_set
+from probe_planner.dds import apply_dds_defaults
 
 #: Queue depth of the ``/execute`` publisher.
 EXECUTE_DEPTH = 10
@@ -354,6 +355,7 @@ def main(args=None) -> int:
             f"{_USAGE}\nprobe-planner: unrecognised arguments: {' '.join(extra)}", file=sys.stderr
         )
         return 2
+    apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=argv)
     node = None
     try:
