@@ -63,7 +63,7 @@ site_packages="$venv/lib/python$py_version/site-packages"
 
 # ---------------------------------------------------------------------------------------
 # 2. Pinned requirements.
-req_hash=$(hash_files "$repo/requirements.txt" "$repo/constraints.txt")
+req_hash=$(hash_files "$repo/requirements.txt" "$repo/requirements-core.txt" "$repo/constraints.txt")
 if [[ "$(cat "$state/requirements.sha256" 2>/dev/null)" != "$req_hash" ]]; then
     log "installing requirements.txt (pinned; this takes a few minutes on a new venv)"
     # The ROS wheels re-exec python with LD_LIBRARY_PATH set (ros_wheels_bootstrapper.pth);
