@@ -41,6 +41,7 @@ from probe_planner.conversions import (
     UM_PER_M,
     plan_from_plan_msg,
 )
+from probe_planner.core.cli import add_query_arguments, floats_arg
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.params import SAMPLINGS
 from probe_planner.dds import apply_dds_defaults
@@ -54,31 +55,13 @@ EXIT_OK, EXIT_OTHER, EXIT_BAD_REQUEST, EXIT_NO_PATH = 0, 1, 2, 3
 _HAND_TYPED_TOLERANCE = 1e-3
 
 
-def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers") from None
-    if len(values) != n:
-        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers")
-    return values
-
-
 def _quat_arg(text: str) -> tuple[float, ...]:
-    q = _floats(text, 4, "a quaternion x,y,z,w")
+    # Not strict on purpose: the node validates and answers with its own error code.
+    q = floats_arg(text, 4, "a quaternion x,y,z,w", finite=False)
     norm = math.sqrt(sum(v * v for v in q)) if all(math.isfinite(v) for v in q) else math.nan
     if abs(norm - 1.0) <= _HAND_TYPED_TOLERANCE:
         return tuple(v / norm for v in q)
     return q
-
-
-def _grasp_arg(text: str) -> tuple[int, ...]:
-    try:
-        return tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            "a grasp is comma-separated contact ids, one per probe (0 = idle)"
-        ) from None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -91,31 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--object", required=True, help="bundled object name or mesh file in objects_dir"
     )
-    p.add_argument(
-        "--start",
-        type=_quat_arg,
-        default=(0.0, 0.0, 0.0, 1.0),
-        help="start orientation x,y,z,w (default identity)",
-    )
-    p.add_argument("--goal", type=_quat_arg, required=True, help="goal orientation x,y,z,w")
-    p.add_argument(
-        "--start-position",
-        type=lambda t: _floats(t, 3, "a position"),
-        default=(0.0, 0.0, 0.0),
-        help="object position at the start x,y,z [µm] (default 0,0,0)",
-    )
-    p.add_argument(
-        "--goal-position",
-        type=lambda t: _floats(t, 3, "a position"),
-        default=None,
-        help="object position at the goal x,y,z [µm] (default: the start position)",
-    )
-    p.add_argument(
-        "--start-grasp",
-        type=_grasp_arg,
-        default=None,
-        help="contact id per probe 1..4 (0 = idle), e.g. 3,17,0,29 (default: planner chooses)",
-    )
+    add_query_arguments(p, _quat_arg, finite=False)
     p.add_argument("--sampling", choices=SAMPLINGS, default="", help="default: the node's")
     p.add_argument("--generations", type=int, default=0, help="default: the node's")
     p.add_argument(

@@ -37,18 +37,21 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "probe_planner"
 
 
-def _floats(text: str, n: int, what: str) -> tuple[float, ...]:
+def floats_arg(text: str, n: int, what: str, *, finite: bool = True) -> tuple[float, ...]:
+    """``n`` comma-separated numbers (argparse type helper shared with probe-plan-client)."""
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers") from None
-    if len(values) != n or not all(np.isfinite(values)):
-        raise argparse.ArgumentTypeError(f"{what} must be {n} finite comma-separated numbers")
+    if len(values) != n:
+        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers")
+    if finite and not all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError(f"{what} must be finite, got {text}")
     return values
 
 
 def _quat_arg(text: str) -> tuple[float, ...]:
-    q = np.array(_floats(text, 4, "a quaternion x,y,z,w"))
+    q = np.array(floats_arg(text, 4, "a quaternion x,y,z,w"))
     norm = np.linalg.norm(q)
     if norm < 1e-9:
         raise argparse.ArgumentTypeError("the zero quaternion is not a rotation")
@@ -57,7 +60,8 @@ def _quat_arg(text: str) -> tuple[float, ...]:
     return tuple(q / norm)
 
 
-def _grasp_arg(text: str) -> tuple[int, ...]:
+def grasp_arg(text: str) -> tuple[int, ...]:
+    """A grasp: 4 comma-separated contact ids, one per probe (0 = idle)."""
     try:
         values = tuple(int(v) for v in text.split(","))
     except ValueError:
@@ -80,6 +84,39 @@ def _load_object(text: str):
     return resolve_object(path.name, objects_dir=path.parent)
 
 
+def add_query_arguments(p: argparse.ArgumentParser, quat_type, finite: bool = True) -> None:
+    """--start, --goal, --start-position, --goal-position, --start-grasp (shared by CLIs)."""
+
+    def position(text: str) -> tuple[float, ...]:
+        return floats_arg(text, 3, "a position", finite=finite)
+
+    p.add_argument(
+        "--start",
+        type=quat_type,
+        default=(0.0, 0.0, 0.0, 1.0),
+        help="start orientation x,y,z,w (default identity)",
+    )
+    p.add_argument("--goal", type=quat_type, required=True, help="goal orientation x,y,z,w")
+    p.add_argument(
+        "--start-position",
+        type=position,
+        default=(0.0, 0.0, 0.0),
+        help="object position at the start x,y,z [µm] (default 0,0,0)",
+    )
+    p.add_argument(
+        "--goal-position",
+        type=position,
+        default=None,
+        help="object position at the goal x,y,z [µm] (default: the start position)",
+    )
+    p.add_argument(
+        "--start-grasp",
+        type=grasp_arg,
+        default=None,
+        help="contact id per probe 1..4 (0 = idle), e.g. 3,17,0,29 (default: planner chooses)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="probe-plan",
@@ -90,31 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
         required=True,
         help=f"bundled object ({', '.join(bundled_object_names())}) or mesh path",
     )
-    p.add_argument(
-        "--start",
-        type=_quat_arg,
-        default=(0.0, 0.0, 0.0, 1.0),
-        help="start orientation x,y,z,w (default identity)",
-    )
-    p.add_argument("--goal", type=_quat_arg, required=True, help="goal orientation x,y,z,w")
-    p.add_argument(
-        "--start-position",
-        type=lambda t: _floats(t, 3, "a position"),
-        default=(0.0, 0.0, 0.0),
-        help="object position at start x,y,z [µm]",
-    )
-    p.add_argument(
-        "--goal-position",
-        type=lambda t: _floats(t, 3, "a position"),
-        default=None,
-        help="object position at goal x,y,z [µm] (default: start)",
-    )
-    p.add_argument(
-        "--start-grasp",
-        type=_grasp_arg,
-        default=None,
-        help="contact id per probe 1..4 (0 = idle), e.g. 3,17,0,29",
-    )
+    add_query_arguments(p, _quat_arg)
     p.add_argument("--sampling", choices=("octa", "ico"), default="octa")
     p.add_argument("--generations", type=int, default=4)
     p.add_argument(
