@@ -92,7 +92,9 @@ def test_paper_quick_adhesion_only_removes_gait_edges(paper_run):
 
 
 def test_core_quick(tmp_path, capsys):
-    rc = bench.main(["core", "--quick", "--output", str(tmp_path), "--json", str(tmp_path / "c.json")])
+    rc = bench.main(
+        ["core", "--quick", "--output", str(tmp_path), "--json", str(tmp_path / "c.json")]
+    )
     text = capsys.readouterr().out
     assert rc == 0
     for needle in ("nodes", "build: cold", "reload: second construction", "peak RSS", "query p50"):

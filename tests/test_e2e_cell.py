@@ -169,7 +169,9 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     ros_context.wait_for(
         lambda: len(received) >= len(expected) or not replay.alive(), 120, "the replayed tip poses"
     )
-    ros_context.wait_for(lambda: len(received) >= len(expected) or not replay.alive(), 30, "the last replayed poses")
+    ros_context.wait_for(
+        lambda: len(received) >= len(expected) or not replay.alive(), 30, "the last replayed poses"
+    )
     assert len(received) == len(expected), (len(received), len(expected), replay.output()[-1500:])
     for a, b in zip(received, expected, strict=True):
         assert (a.header.stamp.sec, a.header.stamp.nanosec) == (

@@ -25,6 +25,7 @@ setup(
             "probe-replay = probe_cell.replay:main",
             "probe-review = probe_cell.review:main",
             "probe-cell = probe_cell.cell:main",
+            "probe-bench-load = probe_cell.loadbench:main",
         ],
     },
 )

@@ -356,6 +356,31 @@ def _parse_metadata(items: Sequence[str] | None) -> dict[str, str]:
     return meta
 
 
+def drain(executor, recorder: McapRecorder, *, quiet_s: float = 0.05, budget_s: float = 2.0) -> int:
+    """Record what the middleware already holds before the file is closed.
+
+    A stop request (SIGTERM, SIGINT, ``--duration``) can land while messages the DDS
+    reader has already received and acknowledged wait in the subscription queues; closing
+    at once would drop them (at 4 kHz up to a queue depth per topic). So spin until no
+    message came in for ``quiet_s`` seconds, at most ``budget_s`` seconds.
+
+    Returns
+    -------
+    int
+        Messages recorded while draining.
+    """
+    start = last = sum(recorder.message_counts.values())
+    now = time.monotonic()
+    deadline, quiet_since = now + budget_s, now
+    while now < deadline and now - quiet_since < quiet_s:
+        executor.spin_once(timeout_sec=0.01)
+        now = time.monotonic()
+        total = sum(recorder.message_counts.values())
+        if total != last:
+            last, quiet_since = total, now
+    return last - start
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="probe-recorder",
@@ -439,6 +464,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             try:
                 while not stop.is_set() and time.monotonic() < deadline:
                     executor.spin_once(timeout_sec=0.1)
+                drain(executor, recorder)
             except (KeyboardInterrupt, ExternalShutdownException):
                 pass
             finally:

@@ -7,6 +7,8 @@ the ``[x, y, z, w]`` order of both ``geometry_msgs/Quaternion`` and scipy.
 
 from __future__ import annotations
 
+import struct
+
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
@@ -21,12 +23,26 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from probe_driver_sim.driver import DriverStatus
+from probe_driver_sim.errors import PlanRejectedError
 from probe_driver_sim.motion import AXIS_NAMES, N_PROBES, DriverPlan, MotionSample, PlanStep
 
 UM_PER_M = 1e6
 
 #: The 12 prismatic joints, in ``/joint_states`` order.
 JOINT_NAMES = tuple(f"probe{k + 1}_{axis}" for k in range(N_PROBES) for axis in AXIS_NAMES)
+
+# Size limits on a plan message. A plan is a command: one beyond these is a mistake or an
+# attack, and reading and checking it would stall the control loop (rclpy needs ~6 s to
+# deserialise 100 000 steps, validation ~0.6 ms per step). Planner plans have tens of steps.
+
+#: Largest accepted serialised plan message [bytes] (checked before it is deserialised).
+MAX_PLAN_BYTES = 8 * 1024 * 1024
+#: Most steps a plan may have.
+MAX_PLAN_STEPS = 1000
+#: Most contact points a plan may list (the planner samples at most 200).
+MAX_PLAN_CONTACTS = 10_000
+#: Longest accepted ``plan_id`` [characters] (it is echoed in every status).
+MAX_PLAN_ID_LENGTH = 256
 
 
 def um_from_xyz(msg) -> np.ndarray:
@@ -73,6 +89,63 @@ def pose_from_um(position, orientation) -> Pose:
     return Pose(position=point_from_um(position), orientation=quaternion_from_quat(orientation))
 
 
+def clip_plan_id(plan_id: str) -> str:
+    """``plan_id`` cut to :data:`MAX_PLAN_ID_LENGTH` characters, for statuses and logs."""
+    return plan_id if len(plan_id) <= MAX_PLAN_ID_LENGTH else plan_id[:MAX_PLAN_ID_LENGTH] + "..."
+
+
+def plan_id_from_serialized(data: bytes) -> str:
+    """The ``plan_id`` of a serialised ``ManipulationPlan`` (CDR), without deserialising it.
+
+    Reads the encapsulation header, ``header.stamp`` (8 bytes), ``header.frame_id`` and
+    ``plan_id`` (CDR strings: uint32 length including the NUL, then the bytes, 4-aligned).
+    Used to name an oversized plan in its rejection.
+
+    Parameters
+    ----------
+    data : bytes
+        The message as a raw subscription delivers it.
+
+    Returns
+    -------
+    str
+        The id, clipped by :func:`clip_plan_id`; ``""`` if the bytes cannot be read so.
+    """
+    try:
+        order = "<" if data[1] & 1 else ">"  # odd encapsulation ids are little-endian
+        offset = 4 + 8  # encapsulation, then builtin_interfaces/Time
+        (n,) = struct.unpack_from(order + "I", data, offset)
+        offset += 4 + n
+        offset = 4 + (offset - 4 + 3) // 4 * 4  # CDR alignment counts after encapsulation
+        (n,) = struct.unpack_from(order + "I", data, offset)
+        if n == 0 or offset + 4 + n > len(data):
+            return ""
+        raw = data[offset + 4 : offset + 4 + min(n - 1, MAX_PLAN_ID_LENGTH + 1)]
+        return clip_plan_id(raw.decode("utf-8", errors="replace"))
+    except (IndexError, struct.error):
+        return ""
+
+
+def plan_msg_size_problems(msg: ManipulationPlan) -> list[str]:
+    """Size limits a plan message breaks (empty when none); cheap, so checked first.
+
+    Limits: :data:`MAX_PLAN_STEPS` steps, :data:`MAX_PLAN_CONTACTS` contacts, four probes,
+    :data:`MAX_PLAN_ID_LENGTH` characters of ``plan_id``.
+    """
+    problems = []
+    if len(msg.steps) > MAX_PLAN_STEPS:
+        problems.append(f"plan has {len(msg.steps)} steps, more than {MAX_PLAN_STEPS}")
+    if len(msg.contacts) > MAX_PLAN_CONTACTS:
+        problems.append(f"plan has {len(msg.contacts)} contacts, more than {MAX_PLAN_CONTACTS}")
+    if len(msg.probes) > N_PROBES:
+        problems.append(f"plan has {len(msg.probes)} probes, the driver has {N_PROBES}")
+    if len(msg.plan_id) > MAX_PLAN_ID_LENGTH:
+        problems.append(
+            f"plan_id is {len(msg.plan_id)} characters long, more than {MAX_PLAN_ID_LENGTH}"
+        )
+    return problems
+
+
 def plan_step_from_msg(msg: ManipulationStep) -> PlanStep:
     """probe_msgs/ManipulationStep [m] → :class:`PlanStep` [µm]."""
     return PlanStep(
@@ -97,8 +170,12 @@ def driver_plan_from_msg(msg: ManipulationPlan) -> DriverPlan:
     Raises
     ------
     PlanRejectedError
-        When the message cannot even be read as a plan (e.g. an unknown step kind).
+        When the message breaks a size limit (:func:`plan_msg_size_problems`) or cannot
+        even be read as a plan (e.g. an unknown step kind).
     """
+    problems = plan_msg_size_problems(msg)
+    if problems:
+        raise PlanRejectedError(problems)
     return DriverPlan(
         plan_id=msg.plan_id,
         probe_ids=tuple(int(p.id) for p in msg.probes),

@@ -5,17 +5,22 @@ the running trajectory and the execution status. The node calls :meth:`Simulated
 on ``/execute``, :meth:`SimulatedDriver.cancel` on ``/cancel`` and :meth:`SimulatedDriver.tick`
 from its control timer, and publishes what ``tick`` returns. Times are node-clock seconds;
 trajectory time runs ``time_scale`` times faster.
+
+:class:`DriverSnapshot` is what the node persists (its ``state_file`` parameter) so that a
+driver restarted after a crash comes back idle with the probes at their last published
+positions instead of at home (see docs/robustness.md, "Faults").
 """
 
 from __future__ import annotations
 
 import enum
+import json
 from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
 
-from probe_driver_sim.errors import PlanRejectedError
+from probe_driver_sim.errors import DriverConfigError, PlanRejectedError
 from probe_driver_sim.motion import (
     DriverPlan,
     DriverState,
@@ -71,6 +76,123 @@ class Tick(NamedTuple):
     events: tuple[str, ...]
 
 
+#: Status message of a driver started without a usable state file.
+STARTED_MESSAGE = "started: idle at home, no plan, no object held"
+
+#: ``format`` of a state file (:meth:`DriverSnapshot.to_json`).
+SNAPSHOT_FORMAT = "probe-driver-state/1"
+
+
+@dataclass(frozen=True, eq=False)
+class DriverSnapshot:
+    """The last published tips and status, persisted so a restart knows where the probes are.
+
+    Attributes
+    ----------
+    tips_world : ndarray, shape (4, 3)
+        Tips of the last published sample, world [µm].
+    state : ExecutionState
+        Execution state at that sample (``EXECUTING`` means a plan was interrupted if this is
+        the last snapshot a crashed process wrote).
+    plan_id : str
+    step_index : int
+        -1 during the approach or when no plan ran.
+    step_count : int
+    """
+
+    tips_world: np.ndarray
+    state: ExecutionState
+    plan_id: str = ""
+    step_index: int = -1
+    step_count: int = 0
+
+    @classmethod
+    def from_tick(cls, tick: Tick) -> DriverSnapshot:
+        """The snapshot of a published tick (its sample's tips and its status)."""
+        st = tick.status
+        return cls(tick.sample.tips_world, st.state, st.plan_id, st.step_index, st.step_count)
+
+    def same_as(self, other: DriverSnapshot | None) -> bool:
+        """True when ``other`` holds exactly the same tips and status (nothing to rewrite)."""
+        return (
+            other is not None
+            and np.array_equal(self.tips_world, other.tips_world)
+            and (self.state, self.plan_id, self.step_index, self.step_count)
+            == (other.state, other.plan_id, other.step_index, other.step_count)
+        )
+
+    def to_json(self) -> str:
+        """One JSON object: ``format``, ``tips_world_um`` (4 × 3), ``state`` (name), ..."""
+        return json.dumps(
+            {
+                "format": SNAPSHOT_FORMAT,
+                "tips_world_um": np.asarray(self.tips_world, dtype=float).tolist(),
+                "state": self.state.name,
+                "plan_id": self.plan_id,
+                "step_index": int(self.step_index),
+                "step_count": int(self.step_count),
+            }
+        )
+
+    @classmethod
+    def from_json(cls, text: str, stages) -> DriverSnapshot:
+        """Parse and check a state file against the stages.
+
+        Raises
+        ------
+        DriverConfigError
+            Not JSON, wrong format, tips not a finite (4, 3) array, a tip outside its stage
+            box, an unknown state. The message names the bad value.
+        """
+        stages = check_stages(stages)
+        try:
+            doc = json.loads(text)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise DriverConfigError(f"state file is not JSON ({exc})") from None
+        if not isinstance(doc, dict) or doc.get("format") != SNAPSHOT_FORMAT:
+            got = doc.get("format") if isinstance(doc, dict) else type(doc).__name__
+            raise DriverConfigError(f"state file format must be {SNAPSHOT_FORMAT!r}, got {got!r}")
+        try:
+            tips = np.array(doc["tips_world_um"], dtype=float)
+            state = ExecutionState[str(doc["state"])]
+            plan_id = str(doc.get("plan_id", ""))
+            step_index = int(doc.get("step_index", -1))
+            step_count = int(doc.get("step_count", 0))
+        except (KeyError, TypeError, ValueError) as exc:
+            raise DriverConfigError(f"state file lacks or mangles a field: {exc!r}") from None
+        if tips.shape != (len(stages), 3) or not np.all(np.isfinite(tips)):
+            raise DriverConfigError(
+                f"state file tips_world_um must be 4 × 3 finite numbers, got {tips.tolist()}"
+            )
+        for s, tip in zip(stages, tips, strict=True):
+            if np.any(tip < s.stage_min) or np.any(tip > s.stage_max):
+                raise DriverConfigError(
+                    f"state file puts probe {s.probe_id} at {tip.tolist()} µm, outside its "
+                    f"stage [{s.stage_min.tolist()}, {s.stage_max.tolist()}]"
+                )
+        return cls(tips, state, plan_id, step_index, step_count)
+
+
+def restart_message(snapshot: DriverSnapshot, source: str) -> str:
+    """Status message of a driver restored from ``snapshot`` (read from ``source``).
+
+    Says that the driver restarted, that it holds no plan and no object, where the probes
+    are, and which plan (and step) was abandoned if the last snapshot was mid-plan.
+    """
+    base = (
+        f"restarted: idle, no plan, no object held; probes at their last recorded "
+        f"positions ({source})"
+    )
+    if snapshot.state != ExecutionState.EXECUTING:
+        return f"{base}; last state {snapshot.state.name}"
+    where = (
+        "during the approach"
+        if snapshot.step_index < 0
+        else f"in step {snapshot.step_index} of {snapshot.step_count}"
+    )
+    return f"{base}; plan {snapshot.plan_id!r} was interrupted {where} and is abandoned"
+
+
 class SimulatedDriver:
     """Four simulated XYZ stages executing one plan at a time.
 
@@ -78,19 +200,32 @@ class SimulatedDriver:
     ----------
     stages : sequence of StageSpec, length 4
     home_tips_world : array_like, shape (4, 3)
-        Start-up tip positions, world [µm] (see :func:`~probe_driver_sim.motion.home_tips_world`).
+        Start-up tip positions, world [µm] (see :func:`~probe_driver_sim.motion.home_tips_world`;
+        a restarted node passes the tips of its :class:`DriverSnapshot`).
     control_period : float
         Control period [s] (validation samples trajectories at this period).
     time_scale : float
         Trajectory seconds per node-clock second.
+    status_message : str
+        Message of the initial ``IDLE`` status (:data:`STARTED_MESSAGE`, or
+        :func:`restart_message` after a restart).
     """
 
-    def __init__(self, stages, home_tips_world, control_period: float, time_scale: float = 1.0):
+    def __init__(
+        self,
+        stages,
+        home_tips_world,
+        control_period: float,
+        time_scale: float = 1.0,
+        *,
+        status_message: str = STARTED_MESSAGE,
+    ):
         self.stages = check_stages(stages)
         self.control_period = float(control_period)
         self.time_scale = float(time_scale)
+        # Start-up never assumes a held object: whatever held it before a restart is unknown.
         self._state = DriverState(np.asarray(home_tips_world, dtype=float))
-        self._status = DriverStatus(ExecutionState.IDLE, message="idle at home")
+        self._status = DriverStatus(ExecutionState.IDLE, message=status_message)
         self._plan: DriverPlan | None = None
         self._trajectory: Trajectory | None = None
         self._t_start = 0.0

@@ -1,9 +1,10 @@
 """Checks a plan must pass before the driver moves (pure; no ROS).
 
-:func:`plan_problems` checks the plan itself (finite numbers, unit axes and quaternions,
-known contact ids, grasp and pose continuity, tips on ``c + R p``, the start against what
-the driver holds); :func:`trajectory_problems` checks the motion the driver would make
-(every tip inside its stage, exactly and at the control period; speeds within limits);
+:func:`plan_problems` checks the plan itself (an id and at least one step, finite numbers,
+unit axes and quaternions, known contact ids, grasp and pose continuity, tips on
+``c + R p``, the start against what the driver holds); :func:`trajectory_problems` checks
+the motion the driver would make (every tip inside its stage, exactly and at the control
+period; speeds within limits);
 :func:`prepare_execution` runs both and returns the trajectory or raises
 :class:`~probe_driver_sim.errors.PlanRejectedError` with every reason.
 """
@@ -84,8 +85,7 @@ def _finite_problems(plan: DriverPlan) -> list[str]:
     return problems
 
 
-def _grasp_problems(plan: DriverPlan, grasp, where: str) -> list[str]:
-    known = set(int(c) for c in plan.contact_ids)
+def _grasp_problems(known: set[int], grasp, where: str) -> list[str]:
     problems = [
         f"unknown contact id {cid} for probe {k + 1} in {where} (not in plan.contacts)"
         for k, cid in enumerate(grasp)
@@ -130,9 +130,15 @@ def plan_problems(plan: DriverPlan, stages, state: DriverState) -> list[str]:
         checked on the trajectory by :func:`trajectory_problems`.
     """
     stages = check_stages(stages)
-    problems = _finite_problems(plan)
+    problems = []
+    if not plan.plan_id:
+        # "" is what ExecutionStatus reports when no plan is concerned: it would be ambiguous.
+        problems.append("plan_id is empty: a plan needs an id for its statuses")
+    if not plan.steps:
+        problems.append("plan has no steps (nothing to execute)")
+    problems += _finite_problems(plan)
     if problems:
-        return problems  # nothing below means anything with NaN around
+        return problems  # nothing below means anything with NaN around (or without steps)
 
     # probes
     if plan.probe_ids != tuple(range(1, N_PROBES + 1)):
@@ -172,11 +178,12 @@ def plan_problems(plan: DriverPlan, stages, state: DriverState) -> list[str]:
             problems.append(f"{name} {_fmt(q)} is not a unit quaternion")
 
     # grasps: known ids, three engaged; a gait swaps exactly two entries
-    problems += _grasp_problems(plan, plan.start_grasp, "start_grasp")
+    known = set(ids.tolist())
+    problems += _grasp_problems(known, plan.start_grasp, "start_grasp")
     for i, step in enumerate(plan.steps):
         name = _step_name(plan, i)
-        problems += _grasp_problems(plan, step.grasp_before, f"{name} grasp_before")
-        problems += _grasp_problems(plan, step.grasp_after, f"{name} grasp_after")
+        problems += _grasp_problems(known, step.grasp_before, f"{name} grasp_before")
+        problems += _grasp_problems(known, step.grasp_after, f"{name} grasp_after")
         before, after = np.asarray(step.grasp_before), np.asarray(step.grasp_after)
         if step.kind == StepKind.GAIT:
             changed = np.flatnonzero(before != after)

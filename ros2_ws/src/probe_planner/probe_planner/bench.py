@@ -2,11 +2,11 @@
 
 Two subcommands (one console script)::
 
-    probe-bench core  [--quick] [--n-contacts 88] [--pairs 30] [--output DIR] ...
+    probe-bench core  [--quick] [--n-contacts 90] [--pairs 30] [--output DIR] ...
     probe-bench paper [--quick] [--nc-a 66] [--nc-b 80] [--pairs 30] [--output DIR] ...
 
 ``core`` (issue 3) builds one paper-scale graph (default: bracket, octasampling, 4
-generations, n_c = 88, no adhesion — at least the paper's G2 size), then reports the cold
+generations, n_c = 90, no adhesion — at least the paper's G2 size), then reports the cold
 build time, the cached reload time (a second ``Planner`` construction on the same cache
 directory), peak RSS, graph sizes and memory, and the query time p50/p95 over seeded random
 start/goal pairs, each against its target (PASS/MISS).
@@ -657,7 +657,7 @@ class CoreConfig:
     object_name: str = "bracket"
     sampling: str = "octa"
     generations: int = 4
-    n_contacts: int = 88
+    n_contacts: int = 90
     adhesion: bool = False
     pairs: int = 30
     seed: int = 0
@@ -864,7 +864,7 @@ def format_core(res: dict) -> str:
 def plot_core(res: dict, img_dir: Path) -> Path:
     """Histogram of the core benchmark's query times with the targets."""
     plt = _plt()
-    q = res["queries"]
+    q = [r for r in res["queries"] if r["status"] == "OK"]
     fig, ax = plt.subplots(figsize=(7, 3.6))
     series = [
         ("Planner.plan", [r["plan_s"] for r in q]),
@@ -873,7 +873,7 @@ def plot_core(res: dict, img_dir: Path) -> Path:
         ("scipy Dijkstra", [r["dijkstra_s"] for r in q]),
     ]
     data = [np.asarray([v for v in s if np.isfinite(v)]) * 1e3 for _, s in series]
-    ax.boxplot(data, vert=False, whis=(5, 95))
+    ax.boxplot(data, orientation="horizontal", whis=(5, 95))
     ax.set_yticks(range(1, len(series) + 1), [n for n, _ in series])
     for d, y in zip(data, range(1, len(series) + 1), strict=True):
         ax.plot(d, np.full(len(d), y) + np.linspace(-0.15, 0.15, len(d)), ".", alpha=0.5)
@@ -882,8 +882,8 @@ def plot_core(res: dict, img_dir: Path) -> Path:
     ax.set_xscale("log")
     ax.set_xlabel("time per query [ms] (log)")
     g = res["graph"]
-    ax.set_title(f"core benchmark: {_fmt_int(g['nodes'])} nodes, {len(q)} random pairs")
-    ax.legend(loc="lower right", fontsize=8)
+    ax.set_title(f"core benchmark: {_fmt_int(g['nodes'])} nodes, {len(q)} solved random pairs")
+    ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     img_dir.mkdir(parents=True, exist_ok=True)
     path = img_dir / "bench-core-query.png"
@@ -915,6 +915,7 @@ class PaperConfig:
     nc_a: int = 66
     nc_b: int = 80
     generations: int = 4
+    f_pulloff: float = PlannerParams().f_pulloff
     pairs: int = 30
     seed: int = 0
     networkx: bool = True
@@ -1018,6 +1019,7 @@ def run_paper(cfg: PaperConfig, progress: Progress) -> dict:
             sampling=spec.sampling,
             generations=cfg.generations,
             adhesion=spec.adhesion,
+            f_pulloff=cfg.f_pulloff,
         )
         progress(
             f"{spec.label}: {spec.object_name}, {spec.sampling}, n_c={spec.n_contacts}, "
@@ -1084,6 +1086,7 @@ def format_graph_table(res: dict, labels: tuple[str, str], title: str) -> str:
     stats = [g[lab]["stats"] for lab in labels]
     builds = [g[lab]["build"] for lab in labels]
     cover = res["sampling"]["cover"]
+    f_po = res["config"]["f_pulloff"]
     rows = [
         [
             "Object",
@@ -1097,8 +1100,8 @@ def format_graph_table(res: dict, labels: tuple[str, str], title: str) -> str:
         ],
         [
             "Adhesion",
-            *("with" if s["adhesion"] else "none" for s in specs),
-            *(("none", "none") if title == "1" else ("none", "with")),
+            *(f"with (f_po = {f_po:g} µN)" if s["adhesion"] else "none" for s in specs),
+            *(("none", "none") if title == "1" else ("none", "with (f_po = 0.5 µN)")),
         ],
         [
             "Contacts n_c",
@@ -1133,7 +1136,7 @@ def format_graph_table(res: dict, labels: tuple[str, str], title: str) -> str:
         ],
         [
             "Build time (cold, whole `Planner`) [s]",
-            *(f"{b['total_s']:.1f}" for b in builds),
+            *(f"{b['total_s']:.1f}" + (" (from cache)" if b["from_cache"] else "") for b in builds),
             "–",
             "–",
         ],
@@ -1470,7 +1473,7 @@ def _main_core(args: argparse.Namespace, argv: Sequence[str]) -> int:
         object_name=args.object,
         sampling=args.sampling,
         generations=args.generations,
-        n_contacts=args.n_contacts or (30 if quick else 88),
+        n_contacts=args.n_contacts or (30 if quick else 90),
         adhesion=args.adhesion,
         pairs=args.pairs or (8 if quick else 30),
         seed=args.seed,
@@ -1525,6 +1528,7 @@ def _main_paper(args: argparse.Namespace, argv: Sequence[str]) -> int:
         nc_a=args.nc_a or (24 if quick else 66),
         nc_b=args.nc_b or (24 if quick else 80),
         generations=args.generations,
+        f_pulloff=args.f_pulloff,
         pairs=args.pairs or (6 if quick else 30),
         seed=args.seed,
         networkx=not args.no_networkx,
@@ -1583,7 +1587,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--n-contacts",
         type=int,
         default=None,
-        help="contact points n_c (default 88; 30 with --quick)",
+        help="contact points n_c (default 90; 30 with --quick)",
     )
     core.add_argument("--adhesion", action="store_true", help="worst-case adhesion model on")
     core.add_argument(
@@ -1603,6 +1607,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--nc-b", type=int, default=None, help="contacts on object B (default 80; 24 with --quick)"
     )
     paper.add_argument("--generations", type=int, default=4)
+    paper.add_argument(
+        "--f-pulloff",
+        type=float,
+        default=PlannerParams().f_pulloff,
+        help="pull-off force of a detaching probe [µN] for the adhesion graph (default 0.5)",
+    )
     paper.add_argument("--no-networkx", action="store_true", help="skip networkx A*")
 
     for p in (core, paper):

@@ -67,6 +67,20 @@ GENERATIONS_RANGE = (1, 8)
 #: Retract distance [µm] assumed for idle tips when none is given (the shipped layout's).
 DEFAULT_RETRACT_DISTANCE = 150.0
 
+#: Longest accepted ``object_name`` [characters]: far beyond any real relative path, and it
+#: keeps a hostile name from reaching the file system (ENAMETOOLONG) or the log in full.
+MAX_OBJECT_NAME_LENGTH = 1024
+
+#: Longest accepted component of an ``object_name`` path [characters] (Linux NAME_MAX).
+MAX_OBJECT_NAME_PART = 255
+
+#: Longest accepted search time limit [s]: requests are planned one at a time, so one
+#: request must not hold the service for longer than this.
+MAX_TIME_LIMIT = 3600.0
+
+#: Characters of a bad request value echoed in an error message (the rest is elided).
+_ECHO_LENGTH = 80
+
 _KIND_CODES = {
     StepKind.ROTATE: ManipulationStep.KIND_ROTATE,
     StepKind.GAIT: ManipulationStep.KIND_GAIT,
@@ -194,6 +208,13 @@ def unit_quat(quat: Sequence[float], name: str) -> Quat:
     return tuple(float(v) for v in q)
 
 
+def _clip(text: str, limit: int = _ECHO_LENGTH) -> str:
+    """``repr(text)``, elided after ``limit`` characters (for echoing request values)."""
+    if len(text) <= limit:
+        return repr(text)
+    return f"{text[:limit]!r}... ({len(text)} characters)"
+
+
 def _finite_point(msg: Point, name: str) -> Vec3:
     values = (msg.x, msg.y, msg.z)
     if not all(math.isfinite(v) for v in values):
@@ -265,8 +286,10 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
     ------
     InvalidRequestError
         NaN/inf values, zero or non-unit quaternions, a start_grasp that is not 0 or 4
-        contact ids >= 0, an unknown sampling or adhesion string, negative or too large
-        generations, a negative or non-finite time limit, an empty object name.
+        contact ids >= 0 (no contact twice), an unknown sampling or adhesion string,
+        negative or too large generations, a negative, non-finite or too large
+        (> :data:`MAX_TIME_LIMIT`) time limit, an empty or too long object name
+        (> :data:`MAX_OBJECT_NAME_LENGTH`, or a path component > :data:`MAX_OBJECT_NAME_PART`).
     """
     problems: list[str] = []
     values: dict[str, Any] = {}
@@ -283,36 +306,54 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
             "object_name is empty: give a bundled object name or a mesh file in the objects "
             "directory"
         )
+    elif len(object_name) > MAX_OBJECT_NAME_LENGTH:
+        problems.append(
+            f"object_name is {len(object_name)} characters long, more than "
+            f"{MAX_OBJECT_NAME_LENGTH}: {_clip(object_name)}"
+        )
+    else:
+        longest = max(len(part) for part in object_name.replace("\\", "/").split("/"))
+        if longest > MAX_OBJECT_NAME_PART:
+            problems.append(
+                f"object_name has a path component of {longest} characters, more than "
+                f"{MAX_OBJECT_NAME_PART}: {_clip(object_name)}"
+            )
     check("start_orientation", unit_quat, quat_from_msg(req.start_orientation), "start_orientation")
     check("goal_orientation", unit_quat, quat_from_msg(req.goal_orientation), "goal_orientation")
     check("start_position", _finite_point, req.start_position, "start_position")
     check("goal_position", _finite_point, req.goal_position, "goal_position")
 
-    grasp = [int(c) for c in req.start_grasp]
+    n_grasp = len(req.start_grasp)
     start_grasp = None
-    if len(grasp) == N_PROBES:
+    if n_grasp == N_PROBES:
+        grasp = [int(c) for c in req.start_grasp]
+        used = [c for c in grasp if c]
         if any(c < 0 for c in grasp):
             problems.append(f"start_grasp entries must be contact ids >= 0 (0 = idle), got {grasp}")
+        elif len(set(used)) != len(used):
+            problems.append(f"start_grasp puts two probes on one contact: {grasp}")
         else:
             start_grasp = tuple(grasp)
-    elif grasp:
+    elif n_grasp:
+        shown = [int(c) for c in req.start_grasp[: 2 * N_PROBES]]
         problems.append(
             f"start_grasp must be empty (the planner chooses) or 4 contact ids, one per probe; "
-            f"got {len(grasp)}: {grasp}"
+            f"got {n_grasp}: {shown}{' ...' if n_grasp > len(shown) else ''}"
         )
 
     sampling = req.sampling.strip() or None
     if sampling is not None and sampling not in SAMPLINGS:
         problems.append(
             f"sampling must be '' (node default), {' or '.join(repr(s) for s in SAMPLINGS)}, "
-            f"got {req.sampling!r}"
+            f"got {_clip(req.sampling)}"
         )
     adhesion_text = req.adhesion.strip()
     adhesion = None
     if adhesion_text:
         if adhesion_text not in ADHESION_MODELS:
             problems.append(
-                f"adhesion must be '' (node default), 'none' or 'worst_case', got {req.adhesion!r}"
+                "adhesion must be '' (node default), 'none' or 'worst_case', "
+                f"got {_clip(req.adhesion)}"
             )
         else:
             adhesion = ADHESION_MODELS[adhesion_text]
@@ -321,8 +362,11 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
     if generations != 0 and not lo <= generations <= hi:
         problems.append(f"generations must be 0 (node default) or {lo}..{hi}, got {generations}")
     time_limit = float(req.time_limit)
-    if not (math.isfinite(time_limit) and time_limit >= 0):
-        problems.append(f"time_limit must be 0 (node default) or > 0 s, got {time_limit!r}")
+    if not (math.isfinite(time_limit) and 0 <= time_limit <= MAX_TIME_LIMIT):
+        problems.append(
+            f"time_limit must be 0 (node default) or in (0, {MAX_TIME_LIMIT:g}] s, "
+            f"got {time_limit!r}"
+        )
 
     if problems:
         raise InvalidRequestError("invalid Plan request: " + "; ".join(problems))

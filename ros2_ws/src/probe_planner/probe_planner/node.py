@@ -53,8 +53,8 @@ from probe_planner.conversions import (
     plan_msg_from_plan,
     request_from_plan_srv,
 )
-from probe_planner.core.errors import ConfigError, PlannerError
-from probe_planner.core.mesh import ObjectModel
+from probe_planner.core.errors import ConfigError, MeshError, PlannerError, UnknownObjectError
+from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES, ObjectModel
 from probe_planner.core.objects import resolve_object
 from probe_planner.core.params import SAMPLINGS, PlannerParams
 from probe_planner.core.planner import Planner
@@ -87,7 +87,12 @@ PARAMETERS: dict[str, tuple[object, str]] = {
     "frame_id": ("world", "world frame of the plans (header.frame_id)"),
     "preload": ([], "objects whose graphs are built at start-up (default parameters)"),
     "planner_cache_size": (8, "planners kept in memory (least recently used dropped)"),
+    "max_mesh_bytes": (DEFAULT_MAX_BYTES, "largest accepted mesh file [bytes]"),
+    "max_mesh_faces": (DEFAULT_MAX_FACES, "largest accepted number of mesh triangles"),
 }
+
+#: Characters of an object name shown in the log (requests may send very long names).
+_LOG_NAME_LENGTH = 120
 
 
 def default_cache_dir() -> Path:
@@ -118,6 +123,10 @@ class PlannerSettings:
         Objects built at start-up.
     planner_cache_size : int
         Planners kept in memory.
+    max_mesh_bytes, max_mesh_faces : int
+        Largest accepted mesh file [bytes] and number of triangles; at most the loader's
+        own caps (``core.mesh.DEFAULT_MAX_BYTES``/``DEFAULT_MAX_FACES``), which bound the
+        work of reading a file before these are checked.
     """
 
     objects_dir: Path | None
@@ -128,6 +137,8 @@ class PlannerSettings:
     frame_id: str
     preload: tuple[str, ...]
     planner_cache_size: int
+    max_mesh_bytes: int = DEFAULT_MAX_BYTES
+    max_mesh_faces: int = DEFAULT_MAX_FACES
 
     @classmethod
     def from_values(cls, values: dict) -> PlannerSettings:
@@ -158,6 +169,15 @@ class PlannerSettings:
         size = values["planner_cache_size"]
         if not (isinstance(size, int) and size >= 1):
             raise ConfigError(f"planner_cache_size must be an integer >= 1, got {size!r}")
+        limits = {}
+        for name, cap in (
+            ("max_mesh_bytes", DEFAULT_MAX_BYTES),
+            ("max_mesh_faces", DEFAULT_MAX_FACES),
+        ):
+            value = values.get(name, cap)
+            if not (isinstance(value, int) and 1 <= value <= cap):
+                raise ConfigError(f"{name} must be an integer 1..{cap}, got {value!r}")
+            limits[name] = value
         objects_dir = None
         if values["objects_dir"]:
             objects_dir = Path(values["objects_dir"]).expanduser()
@@ -181,7 +201,15 @@ class PlannerSettings:
             frame_id=frame_id,
             preload=tuple(str(v) for v in values["preload"] or ()),
             planner_cache_size=size,
+            **limits,
         )
+
+
+def _log_name(name: str) -> str:
+    """``repr(name)``, elided after :data:`_LOG_NAME_LENGTH` characters."""
+    if len(name) <= _LOG_NAME_LENGTH:
+        return repr(name)
+    return f"{name[:_LOG_NAME_LENGTH]!r}... ({len(name)} characters)"
 
 
 def _params_label(params: PlannerParams) -> str:
@@ -251,9 +279,25 @@ class PlannerNode(Node):
         Raises
         ------
         UnknownObjectError, MeshError
-            From :func:`probe_planner.core.objects.resolve_object`.
+            From :func:`probe_planner.core.objects.resolve_object`; ``MeshError`` also for a
+            mesh file larger than ``max_mesh_bytes`` or with more than ``max_mesh_faces``
+            triangles.
         """
-        obj: ObjectModel = resolve_object(object_name, self.settings.objects_dir)
+        try:
+            obj: ObjectModel = resolve_object(object_name, self.settings.objects_dir)
+        except OSError as exc:
+            # The file system refused the name (a component over NAME_MAX, EACCES, ...).
+            raise UnknownObjectError(
+                f"object {_log_name(object_name)} cannot be opened in the objects directory: "
+                f"{exc.strerror or exc}"
+            ) from exc
+        except RuntimeError as exc:
+            if not str(exc).startswith("Symlink loop"):  # pathlib's; anything else is a bug
+                raise
+            raise UnknownObjectError(
+                f"object {_log_name(object_name)} is a symbolic link loop in the objects directory"
+            ) from exc
+        self._check_mesh_limits(obj)
         params = overrides.resolve(self.settings.params)
         # The file digest is in the key, so an edited user mesh gets a new planner.
         key = (obj.source, obj.digest, params)
@@ -283,6 +327,22 @@ class PlannerNode(Node):
             self._planners.popitem(last=False)
         return planner
 
+    def _check_mesh_limits(self, obj: ObjectModel) -> None:
+        # resolve_object reads with the loader's default caps (it takes no limits), so the
+        # node's tighter ones are applied here, before any contact sampling or graph build.
+        size = os.stat(obj.source).st_size
+        if size > self.settings.max_mesh_bytes:
+            raise MeshError(
+                f"mesh file {obj.source} is too big: {size} bytes > "
+                f"max_mesh_bytes={self.settings.max_mesh_bytes}"
+            )
+        faces = len(obj.faces)
+        if faces > self.settings.max_mesh_faces:
+            raise MeshError(
+                f"mesh file {obj.source} has too many faces: {faces} > "
+                f"max_mesh_faces={self.settings.max_mesh_faces}"
+            )
+
     @property
     def cached_planners(self) -> int:
         """Number of planners held in memory."""
@@ -290,11 +350,11 @@ class PlannerNode(Node):
 
     def _on_plan(self, request: PlanSrv.Request, response: PlanSrv.Response) -> PlanSrv.Response:
         t0 = time.perf_counter()
-        name = request.object_name
+        name = _log_name(request.object_name)
         log = self.get_logger()
         try:
-            name, plan_request, overrides = request_from_plan_srv(request)
-            planner = self.planner_for(name, overrides)
+            object_name, plan_request, overrides = request_from_plan_srv(request)
+            planner = self.planner_for(object_name, overrides)
             response.graph = graph_stats_msg_from_stats(planner.graph.stats)
             if plan_request.time_limit is None:
                 plan_request = replace(plan_request, time_limit=self.settings.default_time_limit)
@@ -321,13 +381,13 @@ class PlannerNode(Node):
             response.error_code = exc.code
             response.message = str(exc)
         except Exception as exc:  # the node keeps serving whatever goes wrong
-            log.error(f"plan {name!r}: unexpected error\n{traceback.format_exc()}")
+            log.error(f"plan {name}: unexpected error\n{traceback.format_exc()}")
             response.success = False
             response.error_code = "INTERNAL"
             response.message = f"internal error: {type(exc).__name__}: {exc}"
         response.planning_time = time.perf_counter() - t0
         outcome = "ok" if response.success else response.error_code
-        line = f"plan {name!r}: {outcome}, {response.message}, {response.planning_time:.3f} s"
+        line = f"plan {name}: {outcome}, {response.message}, {response.planning_time:.3f} s"
         # rclpy ties a logging call site to one severity: two calls, not a chosen method.
         if response.success:
             log.info(line)

@@ -22,3 +22,7 @@ probe_planner:
     preload: []
     # Planners (object + parameters) kept in memory, least recently used dropped first.
     planner_cache_size: 8
+    # Largest accepted mesh file [bytes] and number of triangles (objects_dir files and
+    # bundled objects alike); at most the loader's own caps, 50000000 and 500000.
+    max_mesh_bytes: 50000000
+    max_mesh_faces: 500000

@@ -175,6 +175,12 @@ class GraspCatalogue:
         0-based contact index of each grasping probe (same order as ``active``).
     triple : ndarray of int64, shape (G,)
         Row of the (sorted) contact triple in the stability table.
+    acc_index : ndarray of int64, shape (G, 3)
+        Flat index ``probe·n + contact`` of each assignment into an ``(M, 4·n)`` view of
+        the accessibility table.
+    free_index : ndarray of int64, shape (G, 3)
+        Flat index ``(pair·n + i)·n + j`` of each of the grasp's three probe pairs (0–1,
+        0–2, 1–2 of ``active``) into an ``(M, 6·n·n)`` view of the separation table.
     """
 
     contacts: np.ndarray
@@ -182,6 +188,8 @@ class GraspCatalogue:
     active: np.ndarray
     active_contacts: np.ndarray
     triple: np.ndarray
+    acc_index: np.ndarray
+    free_index: np.ndarray
 
     def __len__(self) -> int:
         return len(self.contacts)
@@ -229,13 +237,65 @@ def make_grasp_catalogue(table: stability.StabilityTable) -> GraspCatalogue:
         parts_triple.append(np.repeat(fc_rows, 6))
     contacts = np.concatenate(parts_contacts)
     active = np.concatenate(parts_active).astype(np.int64)
+    active_contacts = np.take_along_axis(contacts.astype(np.int64), active, axis=1) - 1
+    n = int(table.n_contacts)
+    # Flat indices make eligibility six 1-D gathers instead of multi-axis fancy indexing.
+    free_index = np.stack(
+        [
+            (PAIR_CODE[active[:, u], active[:, v]] * n + active_contacts[:, u]) * n
+            + active_contacts[:, v]
+            for u, v in ((0, 1), (0, 2), (1, 2))
+        ],
+        axis=1,
+    )
     return GraspCatalogue(
         contacts=contacts,
         idle=np.concatenate(parts_idle),
         active=active,
-        active_contacts=np.take_along_axis(contacts.astype(np.int64), active, axis=1) - 1,
+        active_contacts=active_contacts,
         triple=np.concatenate(parts_triple).astype(np.int64),
+        acc_index=active * n + active_contacts,
+        free_index=free_index,
     )
+
+
+def max_shared_assignments(cat: GraspCatalogue, rows: np.ndarray, n_contacts: int) -> np.ndarray:
+    """For every catalogue grasp, the most (probe, contact) assignments it shares with ``rows``.
+
+    A finger gait changes exactly one assignment (one probe leaves its contact, another
+    takes a new one), so a grasp sharing ``s`` assignments with the best of ``rows`` needs at
+    least ``3 − s`` gaits to become one of them: the planner's heuristic adds ``(3 − s)·g_g``.
+
+    Parameters
+    ----------
+    rows : ndarray of int
+        Catalogue rows of the grasps to compare with (e.g. every grasp that can end a plan).
+    n_contacts : int
+
+    Returns
+    -------
+    ndarray of int8, shape (G,), values 0..3
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    width = N_PROBES * n_contacts
+    key = cat.active * n_contacts + cat.active_contacts  # (G, 3): one id per assignment
+    shared = np.zeros(len(cat), dtype=np.int8)
+    if len(rows) == 0:
+        return shared
+    one = np.zeros(width, dtype=bool)
+    one[key[rows].ravel()] = True
+    shared[one[key].any(axis=1)] = 1
+    # Pairs of assignments, keyed in the grasp's own (increasing probe) order.
+    two = np.zeros(width * width, dtype=bool)
+    combos = ((0, 1), (0, 2), (1, 2))
+    for u, v in combos:
+        two[key[rows, u] * width + key[rows, v]] = True
+    has_two = np.zeros(len(cat), dtype=bool)
+    for u, v in combos:
+        has_two |= two[key[:, u] * width + key[:, v]]
+    shared[has_two] = 2
+    shared[rows] = 3
+    return shared
 
 
 # --------------------------------------------------------------------------------------
@@ -273,8 +333,18 @@ def pair_offsets(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray:
     return np.einsum("mab,ijb->mija", R_object2world, diff)
 
 
-def cones_free_static(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray:
+def cones_free_static(
+    cell: CellModel, R_object2world: np.ndarray, acc: np.ndarray | None = None
+) -> np.ndarray:
     """Probe–probe separation for every probe pair and contact pair.
+
+    Parameters
+    ----------
+    R_object2world : ndarray, shape (M, 3, 3)
+    acc : ndarray of bool, shape (M, 4, n), optional
+        Accessibility (:func:`accessible_contacts`). When given, only pairs of accessible
+        assignments are tested and the others are reported *not* free — they can never be
+        part of an eligible grasp, and this skips ~90 % of the cone tests.
 
     Returns
     -------
@@ -283,18 +353,23 @@ def cones_free_static(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray
         at contact ``j`` have disjoint cones at orientation ``m`` (``False`` on i == j).
     """
     R = np.asarray(R_object2world, dtype=float)
-    n = cell.n_contacts
-    free = np.zeros((len(R), len(PAIRS), n, n), dtype=bool)
+    M, n = len(R), cell.n_contacts
+    free = np.zeros((M, len(PAIRS), n, n), dtype=bool)
     ha = cell.collision_half_angles
-    # Chunk over orientations to bound the temporary (chunk, n, n, 3) arrays.
-    chunk = max(1, 200_000 // max(1, n * n))
-    for lo in range(0, len(R), chunk):
-        d = pair_offsets(cell, R[lo : lo + chunk])
-        for p, (ka, kb) in enumerate(PAIRS):
-            free[lo : lo + chunk, p] = ~collision.cones_intersect(
+    pts = cell.points_object
+    off_diagonal = ~np.eye(n, dtype=bool)
+    for p, (ka, kb) in enumerate(PAIRS):
+        need = np.broadcast_to(off_diagonal, (M, n, n))
+        if acc is not None:
+            need = need & acc[:, ka, :, None] & acc[:, kb, None, :]
+        m, i, j = np.nonzero(need)
+        # Chunked to bound the temporaries; d = R (p_j − p_i), world frame.
+        for lo in range(0, len(m), 1_000_000):
+            sl = slice(lo, lo + 1_000_000)
+            d = np.einsum("kab,kb->ka", R[m[sl]], pts[j[sl]] - pts[i[sl]])
+            free[m[sl], p, i[sl], j[sl]] = ~collision.cones_intersect(
                 d, cell.axes_world[ka], cell.axes_world[kb], ha[ka], ha[kb]
             )
-    free[:, :, np.arange(n), np.arange(n)] = False
     return free
 
 
@@ -314,10 +389,19 @@ def eligible_grasps(
     -------
     ndarray of bool, shape (M, G)
     """
-    a, c = cat.active, cat.active_contacts
-    ok = acc[:, a[:, 0], c[:, 0]] & acc[:, a[:, 1], c[:, 1]] & acc[:, a[:, 2], c[:, 2]]
-    for u, v in ((0, 1), (0, 2), (1, 2)):
-        ok &= free[:, PAIR_CODE[a[:, u], a[:, v]], c[:, u], c[:, v]]
+    M = acc.shape[0]
+    acc_flat = acc.reshape(M, -1)
+    free_flat = free.reshape(M, -1)
+    ai, fi = cat.acc_index, cat.free_index
+    ok = acc_flat[:, ai[:, 0]] & acc_flat[:, ai[:, 1]] & acc_flat[:, ai[:, 2]]
+    if M == 1:
+        # One orientation (a query): test the cone pairs only where accessibility holds.
+        cand = np.flatnonzero(ok[0])
+        keep = free_flat[0, fi[cand, 0]] & free_flat[0, fi[cand, 1]] & free_flat[0, fi[cand, 2]]
+        ok[0, cand[~keep]] = False
+        return ok
+    for u in range(3):
+        ok &= free_flat[:, fi[:, u]]
     return ok
 
 
@@ -576,7 +660,7 @@ def build_graph(
     R = oset.matrices
     t0 = time.perf_counter()
     acc = accessible_contacts(cell, R)
-    free = cones_free_static(cell, R)
+    free = cones_free_static(cell, R, acc)
     elig = eligible_grasps(cell, cat, acc, free)
     node_orient, node_grasp = np.nonzero(elig)
     progress(f"nodes: {len(node_orient)} eligible ({time.perf_counter() - t0:.2f} s)")

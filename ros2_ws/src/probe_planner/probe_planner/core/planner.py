@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,7 +45,7 @@ from probe_planner.core.plan import (
     _vec3,
 )
 from probe_planner.core.probes import ProbeSet
-from probe_planner.core.search import QueryGraph, SearchResult, astar
+from probe_planner.core.search import QueryGraph, SearchWorkspace, astar
 
 Progress = Callable[[str], None]
 
@@ -99,6 +100,7 @@ class _Query:
     node_grasp: np.ndarray  # catalogue row of every node of the query graph
     node_orient_key: np.ndarray  # orientation id (sampled index, or M for the start)
     target_cost: np.ndarray
+    super_source: int  # node id of the super-source (-1 when there is none)
 
 
 class Planner:
@@ -151,6 +153,9 @@ class Planner:
             progress=progress,
         )
         self.cell = self.graph.cell
+        self._lock = threading.Lock()
+        self._qbuf: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._workspace = SearchWorkspace()
         self.oset = self.graph.orientations
         self.catalogue = self.graph.catalogue
         # Nodes are sorted by orientation: ranges give each orientation's grasps.
@@ -166,10 +171,15 @@ class Planner:
 
     def eligible_at(self, quat: np.ndarray) -> np.ndarray:
         """Catalogue rows of the grasps eligible at an orientation ``[x, y, z, w]``."""
+        return self._layer(quat)[0]
+
+    def _layer(self, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eligible catalogue rows at an orientation, and its separation table (1, 6, n, n)."""
         R = Rotation.from_quat(quat).as_matrix()[None]
         acc = graph_mod.accessible_contacts(self.cell, R)
-        free = graph_mod.cones_free_static(self.cell, R)
-        return np.flatnonzero(graph_mod.eligible_grasps(self.cell, self.catalogue, acc, free)[0])
+        free = graph_mod.cones_free_static(self.cell, R, acc)
+        rows = np.flatnonzero(graph_mod.eligible_grasps(self.cell, self.catalogue, acc, free)[0])
+        return rows, free
 
     def explain_grasp(self, grasp: tuple[int, ...], quat: np.ndarray) -> str:
         """Why a grasp is not eligible at an orientation (empty string if it is)."""
@@ -210,8 +220,48 @@ class Planner:
         )
         return axis, angle
 
-    def build_query(self, request: PlanRequest) -> _Query:
-        """The explicit query graph of a request (exposed for tests and benchmarks)."""
+    def _augmented(self, src, dst, cost, n_total: int, reuse: bool):
+        """CSR of the base graph plus the query's rows (``src`` sorted, all ≥ n_base).
+
+        With ``reuse`` the arrays are views of buffers owned by the planner, holding a copy
+        of the base graph once and overwritten by the next query: this saves copying
+        millions of entries per query. Without it they are fresh copies.
+        """
+        g = self.graph
+        base = g.adjacency
+        n_base, nnz = g.n_nodes, base.nnz
+        k = len(src)
+        if reuse:
+            if self._qbuf is None or len(self._qbuf[0]) < nnz + k:
+                cap = nnz + 2 * k + 100_000
+                data = np.empty(cap)
+                data[:nnz] = base.data
+                ind = np.empty(cap, dtype=base.indices.dtype)
+                ind[:nnz] = base.indices
+                esrc = np.empty(cap, dtype=g.edge_src.dtype)
+                esrc[:nnz] = g.edge_src
+                self._qbuf = (data, ind, esrc)
+            data, ind, esrc = (b[: nnz + k] for b in self._qbuf)
+            data[nnz:] = cost
+            ind[nnz:] = dst
+            esrc[nnz:] = src
+        else:
+            data = np.concatenate([base.data, cost])
+            ind = np.concatenate([base.indices, dst.astype(base.indices.dtype)])
+            esrc = np.concatenate([g.edge_src, src.astype(g.edge_src.dtype)])
+        counts = np.bincount(src - n_base, minlength=n_total - n_base)
+        indptr = np.concatenate([base.indptr, base.indptr[-1] + np.cumsum(counts)])
+        adjacency = sp.csr_matrix(
+            (data, ind, indptr.astype(base.indptr.dtype)), shape=(n_total, n_total), copy=False
+        )
+        return adjacency, esrc
+
+    def build_query(self, request: PlanRequest, *, reuse_buffers: bool = False) -> _Query:
+        """The explicit query graph of a request (exposed for tests and benchmarks).
+
+        With ``reuse_buffers`` the returned graph shares buffers with the planner and is
+        valid only until the next query (what :meth:`plan` uses).
+        """
         cell, cat, g = self.cell, self.catalogue, self.graph
         q_s = np.asarray(request.start_orientation)
         q_g = np.asarray(request.goal_orientation)
@@ -221,7 +271,7 @@ class Planner:
         M = self.oset.n_orientations
 
         # Start layer.
-        start_rows = self.eligible_at(q_s)
+        start_rows, free_s = self._layer(q_s)
         if request.start_grasp is not None:
             row = int(cat.find(np.array([request.start_grasp]))[0])
             why = self.explain_grasp(request.start_grasp, q_s)
@@ -237,7 +287,6 @@ class Planner:
             raise NoPathError("no grasp is eligible at the start orientation")
         n_s = len(start_rows)
         start_ids = n_base + np.arange(n_s)
-        free_s = graph_mod.cones_free_static(cell, R_s[None])
         gs_src, gs_dst = graph_mod.gait_pairs(
             cell, cat, np.zeros(n_s, dtype=np.int64), start_rows, free_s
         )
@@ -292,29 +341,44 @@ class Planner:
         targets.append(start_ids[np.searchsorted(start_rows, common[ok])])
         target_cost.append(np.full(int(ok.sum()), an_sg[0]))
 
-        # Augmented adjacency: base rows untouched, start-layer rows appended.
+        targets_arr = np.concatenate(targets).astype(np.int64)
+        node_grasp = np.concatenate([g.node_grasp.astype(np.int64), start_rows])
+        # Heuristic: geodesic angle to the goal plus g_g per finger gait still needed. A
+        # plan must end in a target's grasp and a gait changes one (probe, contact)
+        # assignment, so a grasp sharing s assignments with the best target grasp needs
+        # at least 3 − s gaits: admissible and consistent (see search.py).
+        shared = graph_mod.max_shared_assignments(
+            cat, np.unique(node_grasp[targets_arr]), cell.n_contacts
+        )
+        h_orient = _geodesic(self.oset.quaternions, q_g)
+        h_angle = np.concatenate(
+            [h_orient[g.node_orient], np.full(n_s, _geodesic(q_s[None], q_g)[0])]
+        )
+        h = h_angle + self.params.gait_cost * (3 - shared[node_grasp])
+        sources = start_ids[np.searchsorted(start_rows, source_rows)]
+        n_total = n_base + n_s
+        super_source = -1
+        if len(sources) > 1:
+            # One super-source (edges of cost 0) so that every start grasp keeps its own h.
+            super_source = n_total
+            n_total += 1
+            src_parts.append(np.full(len(sources), super_source))
+            dst_parts.append(sources)
+            cost_parts.append(np.zeros(len(sources)))
+            h = np.append(h, h[sources].min())
+            node_grasp = np.append(node_grasp, -1)
+            sources = np.array([super_source])
+
+        # Augmented adjacency: base rows untouched, query rows appended.
         src = np.concatenate(src_parts).astype(np.int64)
         dst = np.concatenate(dst_parts).astype(np.int64)
         cost = np.concatenate(cost_parts)
         order = np.lexsort((dst, src))
         src, dst, cost = src[order], dst[order], cost[order]
-        base = g.adjacency
-        counts = np.bincount(src - n_base, minlength=n_s)
-        indptr = np.concatenate([base.indptr, base.indptr[-1] + np.cumsum(counts)])
-        n_total = n_base + n_s
-        adjacency = sp.csr_matrix(
-            (
-                np.concatenate([base.data, cost]),
-                np.concatenate([base.indices, dst.astype(base.indices.dtype)]),
-                indptr.astype(base.indptr.dtype),
-            ),
-            shape=(n_total, n_total),
+        adjacency, edge_src = self._augmented(src, dst, cost, n_total, reuse_buffers)
+        node_orient_key = np.concatenate(
+            [g.node_orient.astype(np.int64), np.full(n_total - n_base, M)]
         )
-        edge_src = np.concatenate([g.edge_src, src.astype(g.edge_src.dtype)])
-        h_orient = _geodesic(self.oset.quaternions, q_g)
-        h = np.concatenate([h_orient[g.node_orient], np.full(n_s, _geodesic(q_s[None], q_g)[0])])
-        node_grasp = np.concatenate([g.node_grasp.astype(np.int64), start_rows])
-        node_orient_key = np.concatenate([g.node_orient.astype(np.int64), np.full(n_s, M)])
         quats = self.oset.quaternions
 
         def node_quat(node: int) -> np.ndarray:
@@ -324,11 +388,11 @@ class Planner:
             adjacency=adjacency,
             edge_src=edge_src,
             h=h,
-            sources=start_ids[np.searchsorted(start_rows, source_rows)],
-            targets=np.concatenate(targets).astype(np.int64),
+            sources=sources,
+            targets=targets_arr,
             target_cost=np.concatenate(target_cost),
         )
-        return _Query(qg, node_quat, node_grasp, node_orient_key, qg.target_cost)
+        return _Query(qg, node_quat, node_grasp, node_orient_key, qg.target_cost, super_source)
 
     # ----------------------------------------------------------------------------------
 
@@ -339,14 +403,17 @@ class Planner:
         ------
         InvalidRequestError, IneligibleGraspError, NoPathError, PlanningTimeoutError
         """
+        with self._lock:  # the query buffers and the search workspace are shared
+            return self._plan(request)
+
+    def _plan(self, request: PlanRequest) -> Plan:
         t0 = time.perf_counter()
-        query = self.build_query(request)
+        query = self.build_query(request, reuse_buffers=True)
         t_query = time.perf_counter() - t0
-        result = astar(query.graph, time_limit=request.time_limit)
-        steps = self._steps(request, query, result)
-        grasp0 = Grasp(
-            tuple(int(c) for c in self.catalogue.contacts[query.node_grasp[result.path[0]]])
-        )
+        result = astar(query.graph, time_limit=request.time_limit, workspace=self._workspace)
+        path = result.path[1:] if result.path[0] == query.super_source else result.path
+        steps = self._steps(request, query, path)
+        grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[query.node_grasp[path[0]]]))
         stats = {
             "planning_time_s": time.perf_counter() - t0,
             "query_build_time_s": t_query,
@@ -376,11 +443,11 @@ class Planner:
         )
         return plan
 
-    def _steps(self, request: PlanRequest, query: _Query, result: SearchResult) -> list:
+    def _steps(self, request: PlanRequest, query: _Query, path: tuple[int, ...]) -> list:
         cat = self.catalogue
         pos = request.start_position
         steps = []
-        path = list(result.path)
+        path = list(path)
         q_before = np.asarray(request.start_orientation)
         for u, v in itertools.pairwise(path):
             gu, gv = int(query.node_grasp[u]), int(query.node_grasp[v])

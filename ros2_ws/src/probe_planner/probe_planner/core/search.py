@@ -105,7 +105,48 @@ def _path_to(pred: np.ndarray, node: int) -> tuple[int, ...]:
     return tuple(reversed(path))
 
 
-def astar(query: QueryGraph, time_limit: float | None = None) -> SearchResult:
+class SearchWorkspace:
+    """Reusable scratch arrays for :func:`astar` (avoids two large allocations per query).
+
+    Not thread-safe: one search at a time per workspace.
+    """
+
+    def __init__(self) -> None:
+        self._a = np.zeros(0)
+        self._b = np.zeros(0)
+
+    def arrays(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Two float64 arrays of length ``n`` (contents undefined)."""
+        if len(self._a) < n:
+            grow = int(n * 1.1) + 1024
+            self._a, self._b = np.empty(grow), np.empty(grow)
+        return self._a[:n], self._b[:n]
+
+
+def reduced_costs(
+    adjacency: sp.csr_matrix,
+    edge_src: np.ndarray,
+    h: np.ndarray,
+    out: np.ndarray | None = None,
+    scratch: np.ndarray | None = None,
+) -> np.ndarray:
+    """``c − h(src) + h(dst)`` for every stored edge, clamped at 0 (round-off)."""
+    out = np.empty(adjacency.nnz) if out is None else out
+    scratch = np.empty(adjacency.nnz) if scratch is None else scratch
+    np.take(h, adjacency.indices, out=out)
+    np.add(out, adjacency.data, out=out)
+    np.take(h, edge_src, out=scratch)
+    np.subtract(out, scratch, out=out)
+    # Float round-off can make a consistent heuristic look a hair inconsistent.
+    np.maximum(out, 0.0, out=out)
+    return out
+
+
+def astar(
+    query: QueryGraph,
+    time_limit: float | None = None,
+    workspace: SearchWorkspace | None = None,
+) -> SearchResult:
     """Optimal path by A* (reduced-cost Dijkstra with an increasing distance limit).
 
     Raises
@@ -125,9 +166,8 @@ def astar(query: QueryGraph, time_limit: float | None = None) -> SearchResult:
     if np.ptp(h[query.sources]) > 1e-12:
         # All sources start at reduced distance 0, which is exact only for equal h.
         raise ValueError("all sources must have the same heuristic value")
-    reduced = a.data - h[query.edge_src] + h[a.indices]
-    # Float round-off can make a consistent heuristic look a hair inconsistent.
-    np.maximum(reduced, 0.0, out=reduced)
+    reduced, scratch = (workspace or SearchWorkspace()).arrays(a.nnz)
+    reduced_costs(a, query.edge_src, h, out=reduced, scratch=scratch)
     graph = sp.csr_matrix((reduced, a.indices, a.indptr), shape=a.shape)
     terminal = np.maximum(query.target_cost - h[query.targets], 0.0)
     limit = FIRST_LIMIT
