@@ -418,12 +418,12 @@ CASES = {
     "mesh file over max_mesh_bytes": (
         {"object_name": "big.obj"},
         "BAD_MESH",
-        rf"big\.obj is too big: \d+ bytes > max_mesh_bytes={MAX_MESH_BYTES}",
+        rf"big\.obj is too big: \d+ bytes > max_(mesh_)?bytes={MAX_MESH_BYTES}",
     ),
     "mesh over max_mesh_faces": (
         {"object_name": "dense"},  # no extension: .stl is tried
         "BAD_MESH",
-        rf"dense\.stl has too many faces: 1280 > max_mesh_faces={MAX_MESH_FACES}",
+        rf"dense\.stl has too many faces: 1280 > max_(mesh_)?faces={MAX_MESH_FACES}",
     ),
     "garbage bytes with .stl extension": (
         {"object_name": "garbage.stl"},

@@ -220,4 +220,3 @@ def test_eligibility_matches_a_per_grasp_loop(planner):
                     cones_intersect(d, cell.axes_world[ka], cell.axes_world[kb], ha[ka], ha[kb])
                 )
         assert (row in got) == ok, (row, c)
-

@@ -284,7 +284,12 @@ class PlannerNode(Node):
             triangles.
         """
         try:
-            obj: ObjectModel = resolve_object(object_name, self.settings.objects_dir)
+            obj: ObjectModel = resolve_object(
+                object_name,
+                self.settings.objects_dir,
+                max_bytes=self.settings.max_mesh_bytes,
+                max_faces=self.settings.max_mesh_faces,
+            )
         except OSError as exc:
             # The file system refused the name (a component over NAME_MAX, EACCES, ...).
             raise UnknownObjectError(

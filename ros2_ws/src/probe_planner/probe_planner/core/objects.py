@@ -180,7 +180,13 @@ def load_bundled(name: str) -> ObjectModel:
     return load_object(bundled_object_path(name), name=name)
 
 
-def resolve_object(name_or_path: str, objects_dir: str | pathlib.Path | None = None) -> ObjectModel:
+def resolve_object(
+    name_or_path: str,
+    objects_dir: str | pathlib.Path | None = None,
+    *,
+    max_bytes: int | None = None,
+    max_faces: int | None = None,
+) -> ObjectModel:
     """Load an object given by bundled name or by a file path inside ``objects_dir``.
 
     Object files are only ever read from the configured directory: absolute paths, ``..``
@@ -193,6 +199,9 @@ def resolve_object(name_or_path: str, objects_dir: str | pathlib.Path | None = N
         A bundled object name, or a file name / relative path inside ``objects_dir``.
     objects_dir : str or pathlib.Path, optional
         Directory of user object files; without it only bundled names resolve.
+    max_bytes, max_faces : int, optional
+        Tighter limits than :func:`load_object`'s defaults for user files, checked before
+        the file is parsed (the size) and right after (the triangle count).
 
     Raises
     ------
@@ -240,7 +249,8 @@ def resolve_object(name_or_path: str, objects_dir: str | pathlib.Path | None = N
                 f"object path {name_or_path!r} leads outside the objects directory {root}"
             )
         if path.is_file():
-            return load_object(path, name=pathlib.PurePosixPath(candidate).stem)
+            limits = {k: v for k, v in (("max_bytes", max_bytes), ("max_faces", max_faces)) if v}
+            return load_object(path, name=pathlib.PurePosixPath(candidate).stem, **limits)
     raise UnknownObjectError(
         f"unknown object {name_or_path!r}: not a bundled object ({known}) and no such "
         f"mesh file in {root}"
