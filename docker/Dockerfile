@@ -46,6 +46,7 @@ RUN python3 -m venv --system-site-packages "${PROBE_VENV}" \
         -c "${PROBE_VENV}/system-constraints.txt" \
         scipy==1.17.1 \
         trimesh==5.2.4 \
+        charset-normalizer==3.5.3 \
         rtree==1.4.1 \
         shapely==2.2.0 \
         manifold3d==3.5.5 \

@@ -277,11 +277,14 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
         so the test resends (the times compared are the server's own ``planning_time``).
         """
         client = ros_context.create_node(name).create_client(PlanSrv, "plan")
-        wait_for(
-            lambda: "serving /plan" in planner.output() or not planner.alive(),
-            60,
-            message="the planner to serve",
-        )
+        try:
+            wait_for(
+                lambda: "serving /plan" in planner.output() or not planner.alive(),
+                60,
+                message="the planner to serve",
+            )
+        except TimeoutError:
+            pass
         assert "serving /plan" in planner.output(), planner.output()[-3000:]
         ros_context.wait_for(client.service_is_ready, 30, "the /plan service")
         for _attempt in range(attempts):
