@@ -51,6 +51,7 @@ RUN python3 -m venv --system-site-packages "${PROBE_VENV}" \
         shapely==2.2.0 \
         manifold3d==3.5.5 \
         networkx==3.6.1 \
+        numba==0.68.1 \
         osqp==1.1.3 \
         pyyaml==6.0.4 \
         psutil==7.2.2 \

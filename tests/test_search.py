@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 from probe_planner.core.errors import NoPathError
-from probe_planner.core.search import QueryGraph, astar, dijkstra_reference
+from probe_planner.core.search import QueryGraph, astar, astar_csgraph, dijkstra_reference
 
 
 def _random_query(rng: np.random.Generator, n: int = 400, degree: int = 6) -> QueryGraph:
@@ -66,6 +66,7 @@ def test_astar_cost_equals_dijkstra_and_networkx(seed):
     res = astar(q)
     assert res.cost == pytest.approx(ref_cost, abs=1e-9)
     assert res.cost == pytest.approx(_networkx_cost(q), abs=1e-9)
+    assert astar_csgraph(q).cost == pytest.approx(ref_cost, abs=1e-9)
     # The path is made of real edges, starts at a source, ends at the chosen target, and
     # its cost adds up.
     assert res.path[0] in set(q.sources.tolist())
@@ -91,9 +92,10 @@ def test_astar_expands_fewer_nodes_than_dijkstra_on_a_grid():
     rows = np.repeat(np.arange(len(xy)), np.diff(a.indptr))
     target = idx[10, 2]
     q = QueryGraph(a, rows, h, np.array([idx[0, 2]]), np.array([target]), np.array([0.0]))
-    res = astar(q)
-    assert res.cost == pytest.approx(10.0)
-    assert res.nodes_expanded < len(xy) / 4
+    for search in (astar, astar_csgraph):
+        res = search(q)
+        assert res.cost == pytest.approx(10.0)
+        assert res.nodes_expanded < len(xy) / 4
 
 
 def test_unreachable_goal_raises_no_path():
@@ -102,6 +104,8 @@ def test_unreachable_goal_raises_no_path():
     q = QueryGraph(a, rows, np.zeros(4), np.array([0]), np.array([3]), np.array([0.0]))
     with pytest.raises(NoPathError, match="not reachable"):
         astar(q)
+    with pytest.raises(NoPathError, match="not reachable"):
+        astar_csgraph(q)
     with pytest.raises(NoPathError):
         dijkstra_reference(q)
 
@@ -116,10 +120,20 @@ def test_no_sources_or_targets_raise_clear_errors():
         astar(q)
 
 
-def test_sources_with_different_heuristics_are_refused():
+def test_sources_with_different_heuristics_are_refused_by_the_csgraph_variant():
     a = sp.csr_matrix((3, 3))
     q = QueryGraph(
         a, np.zeros(0, int), np.array([0.0, 1.0, 0.0]), np.array([0, 1]), np.array([2]), np.zeros(1)
     )
     with pytest.raises(ValueError, match="same heuristic"):
-        astar(q)
+        astar_csgraph(q)
+
+
+def test_compiled_astar_handles_several_sources_with_different_heuristics():
+    # The kernel itself needs no equal-h sources (the csgraph variant does).
+    rng = np.random.default_rng(5)
+    q = _random_query(rng)
+    sources = np.array([0, 7, 99])  # three nodes in different places, so different h
+    q2 = QueryGraph(q.adjacency, q.edge_src, q.h, sources, q.targets, q.target_cost)
+    ref, _ = dijkstra_reference(q2)
+    assert astar(q2).cost == pytest.approx(ref, abs=1e-9)

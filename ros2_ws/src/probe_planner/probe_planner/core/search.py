@@ -1,34 +1,39 @@
-"""A* on the manipulation graph, run as Dijkstra on reduced costs in compiled code.
+"""A* on the manipulation graph: a compiled kernel, and a csgraph-based twin.
 
-With a consistent heuristic ``h``, A* expands nodes in the order of Dijkstra's algorithm on
-the reduced costs ``c'(u, v) = c(u, v) − h(u) + h(v) ≥ 0``, and the two return the same
-optimal path (``d(v) = d'(v) + h(s) − h(v)`` for every source ``s`` with ``h(s)`` equal for
-all sources). Our heuristic — the geodesic angle from a node's orientation to the goal —
-is consistent: a rotation edge of angle θ joins orientations whose geodesic distance is θ,
-so ``|h(u) − h(v)| ≤ θ`` (triangle inequality on SO(3)); a gait edge keeps the orientation,
-so ``h(u) = h(v)`` and ``c' = g_g ≥ 0``.
+:func:`astar` runs a textbook A* (binary heap, closed set, stop when the best f on the heap
+reaches the best goal cost found) compiled with numba over the CSR arrays: it touches only
+the nodes it expands, so a query on a graph of millions of edges costs milliseconds.
 
-We therefore reweight the CSR cost array in one vectorised pass and hand it to
-``scipy.sparse.csgraph.dijkstra`` with a distance ``limit``: nodes whose reduced distance
-exceeds the limit are never expanded, exactly as A* never expands nodes with
-``f = g + h`` above the optimum. The limit starts small and doubles until a target is
-settled, so the work stays close to what A* with a perfect tie-break would do while the
-inner loop runs at C speed.
+:func:`astar_csgraph` reaches the same optimum with scipy only: with a consistent
+heuristic ``h``, A* expands nodes in the order of Dijkstra's algorithm on the reduced costs
+``c'(u, v) = c(u, v) − h(u) + h(v) ≥ 0``, so it reweights the CSR cost array (one pass over
+all edges) and runs ``scipy.sparse.csgraph.dijkstra`` with a distance ``limit`` doubled
+until a target settles. It needs no compiler but pays the full reweighting on every query;
+it is kept as a second, independent implementation (tests, benchmarks, and a fallback
+where numba is unavailable).
 
-Targets carry a terminal cost (the checked rotation into the goal orientation, design §2);
-the terminal cost of a target ``v`` is at least ``h(v)``, so its reduced terminal cost
-``t(v) − h(v)`` is ≥ 0 and the stopping rule stays exact: once the best settled
-``d'(v) + t(v) − h(v)`` is ≤ limit, no unsettled target can beat it.
+Our heuristics are consistent — see docs/planning.md: the geodesic angle to the goal (a
+rotation edge of angle θ changes it by at most θ, a gait not at all) plus g_g per finger
+gait that cannot be avoided (a gait changes it by at most g_g, a rotation not at all).
+
+Targets carry a terminal cost (the checked rotation into the goal orientation, design §2)
+of at least ``h(target)``, so both stopping rules are exact.
 """
 
 from __future__ import annotations
 
+import heapq
 import time
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
+
+try:  # numba compiles the A* kernel; without it the csgraph variant serves.
+    import numba
+except ImportError:  # pragma: no cover - numba is in requirements-core.txt
+    numba = None
 
 from probe_planner.core.errors import NoPathError, PlanningTimeoutError
 
@@ -142,12 +147,12 @@ def reduced_costs(
     return out
 
 
-def astar(
+def astar_csgraph(
     query: QueryGraph,
     time_limit: float | None = None,
     workspace: SearchWorkspace | None = None,
 ) -> SearchResult:
-    """Optimal path by A* (reduced-cost Dijkstra with an increasing distance limit).
+    """Optimal path by A* run as reduced-cost Dijkstra (scipy) with an increasing limit.
 
     Raises
     ------
@@ -210,6 +215,118 @@ def astar(
         nodes_expanded=int(np.count_nonzero(np.isfinite(dist))),
         passes=passes,
         time_s=time.perf_counter() - t0,
+    )
+
+
+def _astar_kernel(indptr, indices, data, h, sources, terminal):
+    """A* over CSR arrays; ``terminal[v]`` is the goal cost from v (inf: not a target).
+
+    Returns (best cost, best target node, predecessor array, nodes expanded).
+    """
+    n = indptr.shape[0] - 1
+    g = np.full(n, np.inf)
+    pred = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=np.bool_)
+    heap = [(0.0, np.int64(0))]
+    heap.pop()
+    for s in sources:
+        g[s] = 0.0
+        heapq.heappush(heap, (h[s], np.int64(s)))
+    best = np.inf
+    best_node = np.int64(-1)
+    expanded = 0
+    while len(heap) > 0:
+        f, u = heapq.heappop(heap)
+        if f >= best:
+            break  # consistent h: no later pop has a smaller f, so nothing beats best
+        if closed[u]:
+            continue
+        closed[u] = True
+        expanded += 1
+        gu = g[u]
+        if gu + terminal[u] < best:
+            best = gu + terminal[u]
+            best_node = u
+        for e in range(indptr[u], indptr[u + 1]):
+            v = indices[e]
+            if closed[v]:
+                continue
+            ng = gu + data[e]
+            if ng < g[v]:
+                g[v] = ng
+                pred[v] = u
+                heapq.heappush(heap, (ng + h[v], np.int64(v)))
+    return best, best_node, pred, expanded
+
+
+if numba is not None:
+    # cache=True keeps the machine code beside the module: only the first process compiles.
+    _astar_kernel = numba.njit(cache=True, nogil=True)(_astar_kernel)
+
+
+def astar(
+    query: QueryGraph,
+    time_limit: float | None = None,
+    workspace: SearchWorkspace | None = None,
+) -> SearchResult:
+    """Optimal path by A* (compiled kernel; :func:`astar_csgraph` without numba).
+
+    Parameters
+    ----------
+    query : QueryGraph
+    time_limit : float, optional
+        [s]; checked when the search ends (a search on our graphs takes milliseconds and
+        is bounded by the graph size).
+    workspace : SearchWorkspace, optional
+        Used by the csgraph fallback only.
+
+    Raises
+    ------
+    NoPathError
+        No source reaches a target.
+    PlanningTimeoutError
+        The search took longer than ``time_limit``.
+    """
+    if numba is None:  # pragma: no cover
+        return astar_csgraph(query, time_limit, workspace)
+    t0 = time.perf_counter()
+    if len(query.sources) == 0:
+        raise NoPathError("no eligible grasp at the start orientation")
+    if len(query.targets) == 0:
+        raise NoPathError("no sampled orientation near the goal can be rotated into it")
+    a = query.adjacency
+    terminal = np.full(a.shape[0], np.inf)
+    # Several targets may be one node (reached from two orientations): keep the cheapest.
+    np.minimum.at(terminal, query.targets, query.target_cost)
+    best, best_node, pred, expanded = _astar_kernel(
+        a.indptr,  # int32 or int64: numba compiles one kernel per index type
+        a.indices,
+        a.data.astype(np.float64, copy=False),
+        np.ascontiguousarray(query.h, dtype=np.float64),
+        np.asarray(query.sources, dtype=np.int64),
+        terminal,
+    )
+    elapsed = time.perf_counter() - t0
+    if best_node < 0 or not np.isfinite(best):
+        raise NoPathError(
+            f"the goal is not reachable: the {expanded} nodes reachable from the start "
+            "include no node that can rotate into the goal"
+        )
+    if time_limit is not None and elapsed > time_limit:
+        raise PlanningTimeoutError(
+            f"search took {elapsed:.3g} s, over its time limit of {time_limit:.3g} s"
+        )
+    pred[pred < 0] = _NO_PRED
+    target_index = int(
+        np.flatnonzero((query.targets == best_node) & (query.target_cost == terminal[best_node]))[0]
+    )
+    return SearchResult(
+        cost=float(best),
+        path=_path_to(pred, int(best_node)),
+        target_index=target_index,
+        nodes_expanded=int(expanded),
+        passes=1,
+        time_s=elapsed,
     )
 
 
