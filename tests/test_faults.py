@@ -177,10 +177,17 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 1000)
     execute = node.create_publisher(ManipulationPlan, "execute", 10)
 
-    def wait(condition, timeout, message):
-        ros_context.wait_for(condition, timeout, message)
+    driver = None  # the driver process now running
 
-    first = python_process(args)
+    def wait(condition, timeout, message):
+        """Spin until ``condition``; fail with the driver's log if it dies or time runs out."""
+        try:
+            ros_context.wait_for(lambda: condition() or not driver.alive(), timeout, message)
+        except TimeoutError as exc:
+            raise AssertionError(f"{exc}\n{driver.output()[-3000:]}") from None
+        assert driver.alive(), f"the driver exited:\n{driver.output()[-3000:]}"
+
+    first = driver = python_process(args)
     wait(lambda: execute.get_subscription_count() >= 1 and statuses, 30, "driver 1 to start")
     assert statuses[-1].state == IDLE and statuses[-1].message == STARTED_MESSAGE
     plan_a = default_synthetic_plan(stages, plan_id="plan-a")
@@ -208,7 +215,7 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     tips.clear()
     objects.clear()
     statuses.clear()
-    python_process(args)
+    driver = python_process(args)
     wait(lambda: len(tips) >= 60 and statuses, 30, "driver 2 to publish 0.6 s of samples")
     status = statuses[-1]
     assert status.state == IDLE and status.plan_id == ""
@@ -238,8 +245,16 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     assert np.allclose(_um(goal.position), plan_b.goal_position, atol=1e-3)
     q = np.array([goal.orientation.x, goal.orientation.y, goal.orientation.z, goal.orientation.w])
     assert abs(abs(float(q @ plan_b.goal_orientation)) - 1.0) < 1e-9
-    final = DriverSnapshot.from_json(state_file.read_text(), stages)
-    assert final.state == ExecutionState.SUCCEEDED and final.plan_id == "plan-b"
+    # The file follows within a tick (it is written right after the status is published).
+    wait(
+        lambda: (
+            DriverSnapshot.from_json(state_file.read_text(), stages).state
+            == ExecutionState.SUCCEEDED
+        ),
+        5,
+        "the state file to record SUCCEEDED",
+    )
+    assert DriverSnapshot.from_json(state_file.read_text(), stages).plan_id == "plan-b"
 
 
 # -- planner restarted -----------------------------------------------------------------------
@@ -358,9 +373,17 @@ def test_sigterm_records_every_message_already_delivered(
         "the recorder to subscribe",
     )
     assert recorder.alive(), recorder.output()
-    n = 500  # per topic: below the queue depth (1000), so nothing can overflow
+    from rclpy.duration import Duration
+
     msg = PoseArray(poses=[Pose() for _ in range(4)])
-    for i in range(n):
+    # Message 0 first, acknowledged: the recorder's readers have matched our writers both
+    # ways, so the burst is delivered at once (not by a retransmission after the signal).
+    msg.header.frame_id = "0"
+    for pub in pubs:
+        pub.publish(msg)
+    assert all(pub.wait_for_all_acked(Duration(seconds=15)) for pub in pubs)
+    n = 501  # per topic: below the queue depth (1000), so nothing can overflow
+    for i in range(1, n):
         msg.header.frame_id = str(i)
         for pub in pubs:
             pub.publish(msg)

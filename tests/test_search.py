@@ -137,3 +137,22 @@ def test_compiled_astar_handles_several_sources_with_different_heuristics():
     q2 = QueryGraph(q.adjacency, q.edge_src, q.h, sources, q.targets, q.target_cost)
     ref, _ = dijkstra_reference(q2)
     assert astar(q2).cost == pytest.approx(ref, abs=1e-9)
+
+
+def test_a_reused_workspace_gives_the_same_answers_and_is_restored():
+    from probe_planner.core.search import SearchWorkspace
+
+    ws = SearchWorkspace()
+    for seed in range(8):
+        q = _random_query(np.random.default_rng(100 + seed))
+        try:
+            fresh = astar(q)
+        except NoPathError:
+            with pytest.raises(NoPathError):
+                astar(q, workspace=ws)
+            continue
+        again = astar(q, workspace=ws)
+        assert again.cost == fresh.cost and again.path == fresh.path
+    g, pred, closed, terminal = ws.node_state(1)
+    assert np.isinf(g).all() and (pred == -1).all() and not closed.any()
+    assert np.isinf(terminal).all()

@@ -301,8 +301,15 @@ def run_planner_load(
                     f"started probe-planner (pid {server.pid}, "
                     f"ROS_DOMAIN_ID {env['ROS_DOMAIN_ID']})"
                 )
+
+            def server_gone() -> str | None:
+                """The planner's log tail if the process we started has exited."""
+                if server is None or server.poll() is None:
+                    return None
+                return server_log.read_text(errors="replace")[-2000:]
+
             result = _drive_planner_clients(
-                pairs, object_name, generations, sampling, service, timeout_s, env, log
+                pairs, object_name, generations, sampling, service, timeout_s, env, log, server_gone
             )
             alive = server is None or server.poll() is None
             internal = 0
@@ -318,7 +325,9 @@ def run_planner_load(
         )
 
 
-def _drive_planner_clients(pairs, object_name, generations, sampling, service, timeout_s, env, log):
+def _drive_planner_clients(
+    pairs, object_name, generations, sampling, service, timeout_s, env, log, server_gone
+):
     # The ROS environment of this process must match the children's before rclpy.init.
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     import rclpy
@@ -361,8 +370,12 @@ def _drive_planner_clients(pairs, object_name, generations, sampling, service, t
     try:
         deadline = time.monotonic() + 120.0
         for client in plan_clients:
-            if not client.wait_for_service(timeout_sec=max(0.1, deadline - time.monotonic())):
-                raise TimeoutError(f"service {service} not available after 120 s")
+            while not client.wait_for_service(timeout_sec=0.5):
+                gone = server_gone()
+                if gone is not None:  # say why at once instead of waiting out the deadline
+                    raise RuntimeError(f"probe-planner exited before serving {service}:\n{gone}")
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"service {service} not available after 120 s")
         # Warm-up (not timed): the first request builds or loads the graph (minutes, maybe).
         res, warmup = call(
             plan_clients[0],
@@ -715,7 +728,9 @@ def run_recorder_load(
         t0 = time.perf_counter()
         seqs: dict[str, list[int]] = {n: [] for n in names}
         for record in iter_raw_messages(source):
-            seqs[record.topic].append(seq_from_cdr(record.data))
+            seq = seq_from_cdr(record.data)
+            if seq >= 0:  # -1 is the publisher's handshake
+                seqs[record.topic].append(seq)
         read_s = time.perf_counter() - t0
         per_topic = []
         for name in names:
@@ -762,7 +777,8 @@ def run_recorder_load(
 def publish_main(argv: Sequence[str]) -> int:
     """``probe-bench-load publish TOPIC... --rate HZ --duration S --result FILE`` (internal).
 
-    Waits until every topic has a subscriber, publishes message ``i`` on every topic at
+    Waits until every topic has a subscriber and a handshake message (number -1) is
+    acknowledged on each, publishes message ``i`` on every topic at
     ``t0 + i / rate`` (late deadlines are caught up at once, so the count is exact), waits
     for the acknowledgements and writes per topic the count, achieved rate and lateness.
     """
@@ -792,11 +808,17 @@ def publish_main(argv: Sequence[str]) -> int:
             print("probe-bench-load publish: no subscriber on every topic", file=sys.stderr)
             return 2
         time.sleep(0.02)
-    time.sleep(0.2)  # let the reliable sessions settle before the clock starts
     msg = PoseArray(poses=[Pose() for _ in range(4)])
-    msg.header.frame_id = "0"
     for k, pose in enumerate(msg.poses):
         pose.position.x, pose.orientation.w = 1e-6 * k, 1.0
+    # Handshake: message -1 on every topic, acknowledged, so both ends have matched before
+    # the clock starts (the reader counts only numbers >= 0).
+    msg.header.frame_id = "-1"
+    for pub in pubs:
+        pub.publish(msg)
+    if not all(p.wait_for_all_acked(Duration(seconds=args.discovery_timeout)) for p in pubs):
+        print("probe-bench-load publish: the handshake was not acknowledged", file=sys.stderr)
+        return 2
     n = round(args.rate * args.duration)
     period = 1.0 / args.rate
     first = [math.nan] * len(pubs)

@@ -111,14 +111,29 @@ def _path_to(pred: np.ndarray, node: int) -> tuple[int, ...]:
 
 
 class SearchWorkspace:
-    """Reusable scratch arrays for :func:`astar` (avoids two large allocations per query).
+    """Reusable arrays for the searches (no large allocation per query).
 
+    Per-node state of the A* kernel (g, predecessor, closed, terminal cost) is kept between
+    searches in its neutral value; each search restores exactly the entries it touched,
+    so a query costs time proportional to the nodes it expands, not to the graph size.
     Not thread-safe: one search at a time per workspace.
     """
 
     def __init__(self) -> None:
         self._a = np.zeros(0)
         self._b = np.zeros(0)
+        self._n = -1
+
+    def node_state(self, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(g = inf, pred = -1, closed = False, terminal = inf) arrays of length ≥ n."""
+        if self._n < n:
+            size = int(n * 1.1) + 1024
+            self.g = np.full(size, np.inf)
+            self.pred = np.full(size, -1, dtype=np.int64)
+            self.closed = np.zeros(size, dtype=np.bool_)
+            self.terminal = np.full(size, np.inf)
+            self._n = size
+        return self.g, self.pred, self.closed, self.terminal
 
     def arrays(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Two float64 arrays of length ``n`` (contents undefined)."""
@@ -218,19 +233,20 @@ def astar_csgraph(
     )
 
 
-def _astar_kernel(indptr, indices, data, h, sources, terminal):
+def _astar_kernel(indptr, indices, data, h, sources, g, pred, closed, terminal):
     """A* over CSR arrays; ``terminal[v]`` is the goal cost from v (inf: not a target).
 
-    Returns (best cost, best target node, predecessor array, nodes expanded).
+    ``g``, ``pred``, ``closed`` must hold inf / -1 / False on entry; they are restored on
+    exit (only the touched entries). Returns (best cost, path from a source to the best
+    target as node ids, nodes expanded); an empty path when no target is reachable.
     """
-    n = indptr.shape[0] - 1
-    g = np.full(n, np.inf)
-    pred = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.bool_)
+    touched = [np.int64(0)]
+    touched.pop()
     heap = [(0.0, np.int64(0))]
     heap.pop()
     for s in sources:
         g[s] = 0.0
+        touched.append(np.int64(s))
         heapq.heappush(heap, (h[s], np.int64(s)))
     best = np.inf
     best_node = np.int64(-1)
@@ -253,10 +269,25 @@ def _astar_kernel(indptr, indices, data, h, sources, terminal):
                 continue
             ng = gu + data[e]
             if ng < g[v]:
+                if g[v] == np.inf:
+                    touched.append(np.int64(v))
                 g[v] = ng
                 pred[v] = u
                 heapq.heappush(heap, (ng + h[v], np.int64(v)))
-    return best, best_node, pred, expanded
+    path = [np.int64(0)]
+    path.pop()
+    node = best_node
+    while node >= 0:
+        path.append(node)
+        node = pred[node]
+    for v in touched:
+        g[v] = np.inf
+        pred[v] = -1
+        closed[v] = False
+    out = np.empty(len(path), dtype=np.int64)
+    for i in range(len(path)):
+        out[i] = path[len(path) - 1 - i]
+    return best, out, expanded
 
 
 if numba is not None:
@@ -278,7 +309,7 @@ def astar(
         [s]; checked when the search ends (a search on our graphs takes milliseconds and
         is bounded by the graph size).
     workspace : SearchWorkspace, optional
-        Used by the csgraph fallback only.
+        Reusable per-node arrays (the planner keeps one); without it they are allocated.
 
     Raises
     ------
@@ -295,19 +326,26 @@ def astar(
     if len(query.targets) == 0:
         raise NoPathError("no sampled orientation near the goal can be rotated into it")
     a = query.adjacency
-    terminal = np.full(a.shape[0], np.inf)
+    g, pred, closed, terminal = (workspace or SearchWorkspace()).node_state(a.shape[0])
     # Several targets may be one node (reached from two orientations): keep the cheapest.
     np.minimum.at(terminal, query.targets, query.target_cost)
-    best, best_node, pred, expanded = _astar_kernel(
-        a.indptr,  # int32 or int64: numba compiles one kernel per index type
-        a.indices,
-        a.data.astype(np.float64, copy=False),
-        np.ascontiguousarray(query.h, dtype=np.float64),
-        np.asarray(query.sources, dtype=np.int64),
-        terminal,
-    )
+    try:
+        best, path, expanded = _astar_kernel(
+            a.indptr,  # int32 or int64: numba compiles one kernel per index type
+            a.indices,
+            a.data.astype(np.float64, copy=False),
+            np.ascontiguousarray(query.h, dtype=np.float64),
+            np.asarray(query.sources, dtype=np.int64),
+            g,
+            pred,
+            closed,
+            terminal,
+        )
+        best_terminal = terminal[path[-1]] if len(path) else np.inf
+    finally:
+        terminal[query.targets] = np.inf
     elapsed = time.perf_counter() - t0
-    if best_node < 0 or not np.isfinite(best):
+    if len(path) == 0 or not np.isfinite(best):
         raise NoPathError(
             f"the goal is not reachable: the {expanded} nodes reachable from the start "
             "include no node that can rotate into the goal"
@@ -316,13 +354,13 @@ def astar(
         raise PlanningTimeoutError(
             f"search took {elapsed:.3g} s, over its time limit of {time_limit:.3g} s"
         )
-    pred[pred < 0] = _NO_PRED
+    best_node = int(path[-1])
     target_index = int(
-        np.flatnonzero((query.targets == best_node) & (query.target_cost == terminal[best_node]))[0]
+        np.flatnonzero((query.targets == best_node) & (query.target_cost == best_terminal))[0]
     )
     return SearchResult(
         cost=float(best),
-        path=_path_to(pred, int(best_node)),
+        path=tuple(int(v) for v in path),
         target_index=target_index,
         nodes_expanded=int(expanded),
         passes=1,
