@@ -143,6 +143,7 @@ def test_unusable_state_file_starts_at_home(ros_context, ros_import, tmp_path, h
 # -- driver killed mid-plan ------------------------------------------------------------------
 
 
+@pytest.mark.e2e
 def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     ros_context, ros_import, python_process, tmp_path, stages, home
 ):
@@ -229,7 +230,17 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     assert not objects  # no object is claimed after a restart
 
     plan_b = default_synthetic_plan(stages, plan_id="plan-b")
-    execute.publish(plan_msg_from_driver_plan(plan_b))
+    # The killed driver's subscription lingers in discovery until its lease ends, so the
+    # match count cannot tell whether the new one listens yet: resend while it says nothing.
+    for _attempt in range(5):
+        execute.publish(plan_msg_from_driver_plan(plan_b))
+        try:
+            ros_context.wait_for(
+                lambda: any(s.plan_id == "plan-b" for s in statuses), 3.0, "plan-b accepted"
+            )
+            break
+        except TimeoutError:
+            continue
     wait(
         lambda: any(s.plan_id == "plan-b" and s.state == SUCCEEDED for s in statuses),
         30,
@@ -260,6 +271,7 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
 # -- planner restarted -----------------------------------------------------------------------
 
 
+@pytest.mark.e2e
 def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_process, tmp_path):
     ros_import("probe_msgs.srv")
     from probe_msgs.srv import Plan as PlanSrv
@@ -341,6 +353,7 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
 # -- recorder stopped right after a burst -----------------------------------------------------
 
 
+@pytest.mark.e2e
 def test_sigterm_records_every_message_already_delivered(
     ros_context, ros_import, python_process, tmp_path
 ):
