@@ -232,11 +232,13 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     plan_b = default_synthetic_plan(stages, plan_id="plan-b")
     # The killed driver's subscription lingers in discovery until its lease ends, so the
     # match count cannot tell whether the new one listens yet: resend while it says nothing.
-    for _attempt in range(5):
+    # Not sooner than 10 s: a sample that reached the reader before the match is
+    # retransmitted after a heartbeat (seconds), and a copy would then be a second plan.
+    for _attempt in range(3):
         execute.publish(plan_msg_from_driver_plan(plan_b))
         try:
             ros_context.wait_for(
-                lambda: any(s.plan_id == "plan-b" for s in statuses), 3.0, "plan-b accepted"
+                lambda: any(s.plan_id == "plan-b" for s in statuses), 10.0, "plan-b accepted"
             )
             break
         except TimeoutError:
