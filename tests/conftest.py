@@ -270,3 +270,126 @@ def python_process(tmp_path: Path) -> Iterator[Callable[..., ChildProcess]]:
             except subprocess.TimeoutExpired:
                 child.popen.kill()
                 child.popen.wait(timeout=5)
+
+
+# --------------------------------------------------------------------------------------
+# The simulated driver in-process, with a client that records what it publishes
+
+
+def _um(point: Any) -> Any:
+    import numpy as np
+
+    return np.array([point.x, point.y, point.z]) * 1e6
+
+
+def _stamp_ns(header: Any) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+@dataclass
+class DriverCell:
+    """A driver node and a client node recording everything the driver publishes.
+
+    Attributes
+    ----------
+    tips : list of (int, ndarray (4, 3))
+        (header stamp [ns], tip positions [µm]) per /tip_poses sample.
+    objects : list of (int, ndarray (3,), ndarray (4,))
+        (stamp [ns], object position [µm], quaternion [x, y, z, w]) per /object_pose.
+    joints, statuses : list
+        /joint_states and /execution_status messages.
+    """
+
+    ros: Any
+    driver: Any
+    execute: Any
+    cancel: Any
+    tips: list = field(default_factory=list)
+    objects: list = field(default_factory=list)
+    joints: list = field(default_factory=list)
+    statuses: list = field(default_factory=list)
+
+    def wait_for(
+        self, condition: Callable[[], bool], timeout: float = 10.0, message: str = "condition"
+    ) -> None:
+        wait_for(condition, timeout, executor=self.ros.executor, message=message)
+
+    def status_of(self, plan_id: str, state: int) -> list:
+        return [s for s in self.statuses if s.plan_id == plan_id and s.state == state]
+
+    def wait_state(self, plan_id: str, state: int, timeout: float = 10.0) -> Any:
+        self.wait_for(lambda: self.status_of(plan_id, state), timeout, f"{plan_id!r} state {state}")
+        return self.status_of(plan_id, state)[0]
+
+    def spin_ticks(self, n: int) -> None:
+        """Spin until ``n`` more tip samples arrived."""
+        target = len(self.tips) + n
+        self.wait_for(lambda: len(self.tips) >= target, 5.0, f"{n} more ticks")
+
+
+@pytest.fixture
+def driver_cell(ros_context: RosTestContext, ros_import: Callable[[str], ModuleType]):
+    """Yield ``make(time_scale, control_rate=100.0) -> DriverCell`` (a fresh driver each)."""
+    ros_import("probe_msgs.msg")
+
+    def make(time_scale: float, control_rate: float = 100.0) -> DriverCell:
+        import uuid
+
+        import numpy as np
+        from geometry_msgs.msg import PoseArray, PoseStamped
+        from probe_msgs.msg import ExecutionStatus, ManipulationPlan
+        from rclpy.parameter import Parameter
+        from sensor_msgs.msg import JointState
+        from std_msgs.msg import Empty
+
+        from probe_driver_sim.node import DriverSimNode
+
+        namespace = f"/driver_test_{uuid.uuid4().hex[:8]}"
+        driver = DriverSimNode(
+            context=ros_context.context,
+            namespace=namespace,
+            parameter_overrides=[
+                Parameter("time_scale", value=float(time_scale)),
+                Parameter("control_rate", value=float(control_rate)),
+            ],
+        )
+        ros_context.nodes.append(driver)
+        ros_context.executor.add_node(driver)
+        client = ros_context.create_node("driver_test_client", namespace=namespace)
+        c = DriverCell(
+            ros_context,
+            driver,
+            client.create_publisher(ManipulationPlan, "execute", 10),
+            client.create_publisher(Empty, "cancel", 10),
+        )
+        client.create_subscription(
+            PoseArray,
+            "tip_poses",
+            lambda m: c.tips.append(
+                (_stamp_ns(m.header), np.array([_um(p.position) for p in m.poses]))
+            ),
+            1000,
+        )
+
+        def on_object(m: Any) -> None:
+            o = m.pose.orientation
+            c.objects.append(
+                (_stamp_ns(m.header), _um(m.pose.position), np.array([o.x, o.y, o.z, o.w]))
+            )
+
+        client.create_subscription(PoseStamped, "object_pose", on_object, 1000)
+        client.create_subscription(JointState, "joint_states", c.joints.append, 1000)
+        client.create_subscription(ExecutionStatus, "execution_status", c.statuses.append, 1000)
+        c.wait_for(
+            lambda: (
+                c.execute.get_subscription_count() > 0
+                and c.cancel.get_subscription_count() > 0
+                and bool(c.tips)
+                and bool(c.statuses)
+            ),
+            10.0,
+            "discovery",
+        )
+        return c
+
+    return make

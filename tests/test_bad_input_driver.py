@@ -15,14 +15,12 @@ Plans arriving while one runs are rejected and the running plan continues.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
-import uuid
 
 import numpy as np
 import pytest
-from conftest import require_module, wait_for
+from conftest import require_module
 
 from probe_driver_sim.config import load_driver_settings, load_stages
 from probe_driver_sim.motion import home_tips_world
@@ -41,32 +39,6 @@ def _um(point) -> np.ndarray:
     return np.array([point.x, point.y, point.z]) * 1e6
 
 
-@dataclasses.dataclass
-class Cell:
-    """A driver node and a client recording what it publishes."""
-
-    ros: object
-    driver: object
-    execute: object
-    tips: list = dataclasses.field(default_factory=list)  # (4, 3) µm per sample
-    objects: list = dataclasses.field(default_factory=list)
-    statuses: list = dataclasses.field(default_factory=list)
-
-    def wait_for(self, condition, timeout=10.0, message="condition"):
-        wait_for(condition, timeout, executor=self.ros.executor, message=message)
-
-    def status_of(self, plan_id, state):
-        return [s for s in self.statuses if s.plan_id == plan_id and s.state == state]
-
-    def wait_state(self, plan_id, state, timeout=10.0):
-        self.wait_for(lambda: self.status_of(plan_id, state), timeout, f"{plan_id!r} state {state}")
-        return self.status_of(plan_id, state)[0]
-
-    def spin_ticks(self, n):
-        target = len(self.tips) + n
-        self.wait_for(lambda: len(self.tips) >= target, 5.0, f"{n} more ticks")
-
-
 @pytest.fixture(scope="module")
 def stages():
     return load_stages()
@@ -79,41 +51,10 @@ def home(stages):
 
 
 @pytest.fixture
-def cell(request, ros_context, ros_import):
+def cell(request, driver_cell):
     """A fresh driver (time scale ``request.param`` if parametrised indirectly, else
     :data:`TIME_SCALE`) and its recording client."""
-    ros_import("probe_msgs.msg")
-    from geometry_msgs.msg import PoseArray, PoseStamped
-    from probe_msgs.msg import ExecutionStatus, ManipulationPlan
-    from rclpy.parameter import Parameter
-
-    from probe_driver_sim.node import DriverSimNode
-
-    namespace = f"/bad_driver_{uuid.uuid4().hex[:8]}"
-    driver = DriverSimNode(
-        context=ros_context.context,
-        namespace=namespace,
-        parameter_overrides=[
-            Parameter("time_scale", value=float(getattr(request, "param", TIME_SCALE))),
-            Parameter("control_rate", value=RATE),
-        ],
-    )
-    ros_context.nodes.append(driver)
-    ros_context.executor.add_node(driver)
-    client = ros_context.create_node("bad_driver_client", namespace=namespace)
-    c = Cell(ros_context, driver, client.create_publisher(ManipulationPlan, "execute", 10))
-    client.create_subscription(
-        PoseArray,
-        "tip_poses",
-        lambda m: c.tips.append(np.array([_um(p.position) for p in m.poses])),
-        1000,
-    )
-    client.create_subscription(PoseStamped, "object_pose", c.objects.append, 1000)
-    client.create_subscription(ExecutionStatus, "execution_status", c.statuses.append, 1000)
-    c.wait_for(
-        lambda: c.execute.get_subscription_count() > 0 and c.tips and c.statuses, 10.0, "discovery"
-    )
-    return c
+    return driver_cell(getattr(request, "param", TIME_SCALE), RATE)
 
 
 def _msg(plan):
@@ -372,8 +313,9 @@ def assert_rejected_without_motion(cell, home, plan_id, reason):
     assert reason in rejected.message, rejected.message
     cell.spin_ticks(5)
     # every sample the same, and at home (µm -> m -> µm on the wire: 1e-9 µm slack)
-    assert all(np.array_equal(t, cell.tips[0]) for t in cell.tips), "a probe moved"
-    assert np.allclose(cell.tips[0], home, rtol=0.0, atol=1e-9)
+    tips = [t for _, t in cell.tips]
+    assert all(np.array_equal(t, tips[0]) for t in tips), "a probe moved"
+    assert np.allclose(tips[0], home, rtol=0.0, atol=1e-9)
     assert not cell.objects, "an object was placed"
     assert not cell.status_of(plan_id, EXECUTING)
     assert cell.statuses[-1].state == REJECTED and cell.driver.driver.trajectory is None

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import signal
-import uuid
 
 import numpy as np
 import pytest
@@ -36,89 +35,9 @@ def _um(point) -> np.ndarray:
     return np.array([point.x, point.y, point.z]) * 1e6
 
 
-@dataclasses.dataclass
-class Cell:
-    """A driver node and a client node recording everything the driver publishes."""
-
-    ros: object
-    driver: object
-    execute: object
-    cancel: object
-    tips: list = dataclasses.field(default_factory=list)  # (stamp, (4, 3) µm)
-    objects: list = dataclasses.field(default_factory=list)  # (stamp, c µm, q)
-    joints: list = dataclasses.field(default_factory=list)  # JointState
-    statuses: list = dataclasses.field(default_factory=list)  # ExecutionStatus
-
-    def wait_for(self, condition, timeout=10.0, message="condition"):
-        wait_for(condition, timeout, executor=self.ros.executor, message=message)
-
-    def status_of(self, plan_id, state):
-        return [s for s in self.statuses if s.plan_id == plan_id and s.state == state]
-
-    def wait_state(self, plan_id, state, timeout=10.0):
-        self.wait_for(lambda: self.status_of(plan_id, state), timeout, f"{plan_id} state {state}")
-        return self.status_of(plan_id, state)[0]
-
-    def spin_ticks(self, n):
-        """Spin until ``n`` more tip samples arrived."""
-        target = len(self.tips) + n
-        self.wait_for(lambda: len(self.tips) >= target, 5.0, f"{n} more ticks")
-
-
 @pytest.fixture
-def cell(ros_context, ros_import):
-    ros_import("probe_msgs.msg")
-    from geometry_msgs.msg import PoseArray, PoseStamped
-    from probe_msgs.msg import ExecutionStatus, ManipulationPlan
-    from rclpy.parameter import Parameter
-    from sensor_msgs.msg import JointState
-    from std_msgs.msg import Empty
-
-    from probe_driver_sim.node import DriverSimNode
-
-    namespace = f"/driver_test_{uuid.uuid4().hex[:8]}"
-    driver = DriverSimNode(
-        context=ros_context.context,
-        namespace=namespace,
-        parameter_overrides=[
-            Parameter("time_scale", value=TIME_SCALE),
-            Parameter("control_rate", value=RATE),
-        ],
-    )
-    ros_context.nodes.append(driver)
-    ros_context.executor.add_node(driver)
-    client = ros_context.create_node("driver_test_client", namespace=namespace)
-    c = Cell(
-        ros_context,
-        driver,
-        client.create_publisher(ManipulationPlan, "execute", 10),
-        client.create_publisher(Empty, "cancel", 10),
-    )
-    client.create_subscription(
-        PoseArray,
-        "tip_poses",
-        lambda m: c.tips.append((_stamp(m.header), np.array([_um(p.position) for p in m.poses]))),
-        1000,
-    )
-
-    def on_object(m):
-        o = m.pose.orientation
-        c.objects.append((_stamp(m.header), _um(m.pose.position), np.array([o.x, o.y, o.z, o.w])))
-
-    client.create_subscription(PoseStamped, "object_pose", on_object, 1000)
-    client.create_subscription(JointState, "joint_states", c.joints.append, 1000)
-    client.create_subscription(ExecutionStatus, "execution_status", c.statuses.append, 1000)
-    c.wait_for(
-        lambda: (
-            c.execute.get_subscription_count() > 0
-            and c.cancel.get_subscription_count() > 0
-            and c.tips
-            and c.statuses
-        ),
-        10.0,
-        "discovery",
-    )
-    return c
+def cell(driver_cell):
+    return driver_cell(TIME_SCALE, RATE)
 
 
 @pytest.fixture(scope="module")
