@@ -426,27 +426,8 @@ def iter_raw_messages(
     ------
     RecordedMessage
     """
-    stream, close = _open(source)
-    try:
-        reader = make_reader(stream)
-        try:
-            for schema, channel, message in reader.iter_messages(topics=topics):
-                yield RecordedMessage(
-                    topic=channel.topic,
-                    schema_name=schema.name if schema is not None else "",
-                    log_time_ns=message.log_time,
-                    publish_time_ns=message.publish_time,
-                    sequence=message.sequence,
-                    data=message.data,
-                )
-        except (McapError, struct.error, EOFError) as exc:
-            raise RecordingError(
-                f"recording is unreadable ({type(exc).__name__}: {exc}); if the recorder was "
-                "killed, repair it with: probe-mcap-recover BROKEN.mcap FIXED.mcap"
-            ) from exc
-    finally:
-        if close:
-            stream.close()
+    for recorded, _ in _iter_records(source, topics, decode=False):
+        yield recorded
 
 
 def iter_decoded_messages(
@@ -460,22 +441,32 @@ def iter_decoded_messages(
         The stored message and its decoded form (attribute access like the ROS message:
         ``msg.header.stamp.sec``, ``msg.poses[0].position.x``).
     """
+    yield from _iter_records(source, topics, decode=True)
+
+
+def _iter_records(
+    source: Source, topics: Sequence[str] | None, *, decode: bool
+) -> Iterator[tuple[RecordedMessage, Any]]:
+    """(stored message, decoded message or None) for both public iterators."""
     stream, close = _open(source)
     try:
-        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        if decode:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            items = reader.iter_decoded_messages(topics=topics)
+        else:
+            reader = make_reader(stream)
+            items = ((*item, None) for item in reader.iter_messages(topics=topics))
         try:
-            for schema, channel, message, decoded in reader.iter_decoded_messages(topics=topics):
-                yield (
-                    RecordedMessage(
-                        topic=channel.topic,
-                        schema_name=schema.name if schema is not None else "",
-                        log_time_ns=message.log_time,
-                        publish_time_ns=message.publish_time,
-                        sequence=message.sequence,
-                        data=message.data,
-                    ),
-                    decoded,
+            for schema, channel, message, decoded in items:
+                recorded = RecordedMessage(
+                    topic=channel.topic,
+                    schema_name=schema.name if schema is not None else "",
+                    log_time_ns=message.log_time,
+                    publish_time_ns=message.publish_time,
+                    sequence=message.sequence,
+                    data=message.data,
                 )
+                yield recorded, decoded
         except (McapError, struct.error, EOFError) as exc:
             raise RecordingError(
                 f"recording is unreadable ({type(exc).__name__}: {exc}); if the recorder was "
