@@ -52,8 +52,8 @@ PAIR_CODE[PAIRS[:, 1], PAIRS[:, 0]] = np.arange(len(PAIRS))
 Progress = Callable[[str], None]
 
 
-def _quiet(_: str) -> None:
-    pass
+def no_progress(_: str) -> None:
+    """The default progress callback: says nothing."""
 
 
 # --------------------------------------------------------------------------------------
@@ -113,7 +113,7 @@ def make_cell_model(
     half_angles: np.ndarray,
     params: PlannerParams,
     torque_scale: float,
-    progress: Progress = _quiet,
+    progress: Progress = no_progress,
 ) -> CellModel:
     """Compute the stability tables and bundle the cell description."""
     points = np.ascontiguousarray(points_object, dtype=float)
@@ -320,17 +320,6 @@ def accessible_contacts(cell: CellModel, R_object2world: np.ndarray) -> np.ndarr
     # Per-probe half-angles: shift each probe's row to its own sin φ_l.
     margin = margin + (np.sin(phi_ref) - np.sin(cell.phi_l))[None, :, None]
     return margin >= 0.0
-
-
-def pair_offsets(cell: CellModel, R_object2world: np.ndarray) -> np.ndarray:
-    """Tip offsets ``R (p_j − p_i)`` between all contact pairs, world frame [µm].
-
-    Returns
-    -------
-    ndarray, shape (M, n, n, 3)
-    """
-    diff = cell.points_object[None, :, :] - cell.points_object[:, None, :]  # (n, n, 3): p_j − p_i
-    return np.einsum("mab,ijb->mija", R_object2world, diff)
 
 
 def cones_free_static(
@@ -643,7 +632,7 @@ class ManipulationGraph:
 
 
 def build_graph(
-    cell: CellModel, progress: Progress = _quiet, orientations: OrientationSet | None = None
+    cell: CellModel, progress: Progress = no_progress, orientations: OrientationSet | None = None
 ) -> ManipulationGraph:
     """Build the manipulation graph of design §2 for the cell's parameters."""
     t_start = time.perf_counter()
@@ -871,7 +860,7 @@ def load_or_build_graph(
     torque_scale: float,
     object_digest: str,
     cache_dir: Path | None,
-    progress: Progress = _quiet,
+    progress: Progress = no_progress,
 ) -> ManipulationGraph:
     """Reload graph and tables from ``cache_dir`` when the key matches, else build and store.
 

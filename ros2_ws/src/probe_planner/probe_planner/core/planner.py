@@ -33,6 +33,7 @@ from probe_planner.core import graph as graph_mod
 from probe_planner.core import stability
 from probe_planner.core.contacts import ContactSet, sample_contacts
 from probe_planner.core.errors import IneligibleGraspError, InvalidRequestError, NoPathError
+from probe_planner.core.graph import Progress, no_progress
 from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import (
@@ -46,12 +47,6 @@ from probe_planner.core.plan import (
 )
 from probe_planner.core.probes import ProbeSet
 from probe_planner.core.search import QueryGraph, SearchWorkspace, astar
-
-Progress = Callable[[str], None]
-
-
-def _quiet(_: str) -> None:
-    pass
 
 
 @dataclass(frozen=True)
@@ -99,7 +94,6 @@ class _Query:
     node_quat: Callable[[int], np.ndarray]
     node_grasp: np.ndarray  # catalogue row of every node of the query graph
     node_orient_key: np.ndarray  # orientation id (sampled index, or M for the start)
-    target_cost: np.ndarray
     super_source: int  # node id of the super-source (-1 when there is none)
 
 
@@ -126,7 +120,7 @@ class Planner:
         params: PlannerParams | None = None,
         *,
         cache_dir: Path | None = None,
-        progress: Progress = _quiet,
+        progress: Progress = no_progress,
         connect_k: int = 12,
         contacts: ContactSet | None = None,
     ) -> None:
@@ -392,7 +386,7 @@ class Planner:
             targets=targets_arr,
             target_cost=np.concatenate(target_cost),
         )
-        return _Query(qg, node_quat, node_grasp, node_orient_key, qg.target_cost, super_source)
+        return _Query(qg, node_quat, node_grasp, node_orient_key, super_source)
 
     # ----------------------------------------------------------------------------------
 
