@@ -54,6 +54,7 @@ from probe_planner.conversions import (
     request_from_plan_srv,
 )
 from probe_planner.core.errors import ConfigError, MeshError, PlannerError, UnknownObjectError
+from probe_planner.core.graph import default_cache_dir
 from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES, ObjectModel
 from probe_planner.core.objects import resolve_object
 from probe_planner.core.params import SAMPLINGS, PlannerParams
@@ -93,12 +94,6 @@ PARAMETERS: dict[str, tuple[object, str]] = {
 
 #: Characters of an object name shown in the log (requests may send very long names).
 _LOG_NAME_LENGTH = 120
-
-
-def default_cache_dir() -> Path:
-    """``$PROBE_PLANNER_CACHE`` or ``~/.cache/probe_planner``."""
-    env = os.environ.get("PROBE_PLANNER_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "probe_planner"
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,6 @@ exists, 4 on a time-out.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -24,17 +23,12 @@ from probe_planner.core.errors import (
     PlanningTimeoutError,
     UnknownObjectError,
 )
+from probe_planner.core.graph import default_cache_dir
 from probe_planner.core.objects import bundled_object_names, resolve_object
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import plan_to_json
 from probe_planner.core.planner import Planner, PlanRequest
 from probe_planner.core.probes import default_probe_set, load_probe_set
-
-
-def default_cache_dir() -> Path:
-    """``$PROBE_PLANNER_CACHE`` or ``~/.cache/probe_planner``."""
-    env = os.environ.get("PROBE_PLANNER_CACHE")
-    return Path(env) if env else Path.home() / ".cache" / "probe_planner"
 
 
 def floats_arg(text: str, n: int, what: str, *, finite: bool = True) -> tuple[float, ...]:

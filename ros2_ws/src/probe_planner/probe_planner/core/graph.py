@@ -741,6 +741,12 @@ def _assemble(oset, node_orient, rot_src, rot_dst, gait_src, gait_dst, gait_cost
 # the key is computed from its result, so a changed sampler never reuses a stale file).
 
 
+def default_cache_dir() -> Path:
+    """``$PROBE_PLANNER_CACHE`` or ``~/.cache/probe_planner`` (CLI and node alike)."""
+    env = os.environ.get("PROBE_PLANNER_CACHE")
+    return Path(env) if env else Path.home() / ".cache" / "probe_planner"
+
+
 def cache_key(
     points_object: np.ndarray,
     normals_object: np.ndarray,
