@@ -166,11 +166,12 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
         ]
     )
     expected = [m for _, m in rec["/tip_poses"]]
+    # Keep waiting after a clean exit (the tail may still be queued in our reader); stop
+    # early only if the replayer failed.
     ros_context.wait_for(
-        lambda: len(received) >= len(expected) or not replay.alive(), 120, "the replayed tip poses"
-    )
-    ros_context.wait_for(
-        lambda: len(received) >= len(expected) or not replay.alive(), 30, "the last replayed poses"
+        lambda: len(received) >= len(expected) or replay.popen.poll() not in (None, 0),
+        120,
+        "the replayed tip poses",
     )
     assert len(received) == len(expected), (len(received), len(expected), replay.output()[-1500:])
     for a, b in zip(received, expected, strict=True):

@@ -90,6 +90,7 @@ def test_replay_reproduces_the_stream_with_its_timing(ros_context, ros_msgs):
         "the replayed stream",
     )
     worker.join()
+    assert replayer.flush(5.0)  # every message acknowledged by our reliable readers
     report = result["report"]
     assert report.published == N_TIPS + N_STATUS and report.passes == 1
     # Same bytes, same order.
@@ -112,6 +113,13 @@ class _FakePublisher:
 
     def get_subscription_count(self):
         return 1
+
+    def wait_for_all_acked(self, timeout):
+        # Stands in for a subscriber that takes 0.3 s to acknowledge (and says whether it
+        # did within the timeout); the injected clock advances accordingly.
+        budget_s = timeout.nanoseconds / 1e9
+        self._log.append((self._clock(), self._topic, ("flush", budget_s)))
+        return budget_s >= 0.3
 
 
 class _FakeNode:
@@ -162,6 +170,33 @@ def test_schedule_does_not_drift(ros_msgs):
     assert {topic for _, topic, _ in node.log} == {"/execution_status"}
 
 
+def test_flush_waits_on_every_publisher_and_reports_a_miss(ros_msgs):
+    from probe_cell.replay import Replayer
+
+    data, _, _ = _recording(ros_msgs)
+    node = _FakeNode(time.monotonic)
+    replayer = Replayer(node, data)
+    assert replayer.flush(5.0)
+    budgets = [entry[1] for _, _, entry in node.log if isinstance(entry, tuple)]
+    assert len(budgets) == 2 and all(0 < b <= 5.0 for b in budgets)
+    node.log.clear()
+    # A zero budget cannot wait for the (0.3 s) acknowledgement: reported, not hidden.
+    assert not replayer.flush(0.0)
+
+
+def test_replay_cli_refuses_a_bad_flush_timeout(ros_msgs, tmp_path, capsys):
+    from probe_cell.replay import main
+
+    data, _, _ = _recording(ros_msgs)
+    path = tmp_path / "run.mcap"
+    path.write_bytes(data)
+    for bad in ("-1", "nan", "inf"):
+        with pytest.raises(SystemExit) as exc:
+            main([str(path), "--flush-timeout", bad])
+        assert exc.value.code == 2
+        assert "--flush-timeout must be finite and >= 0" in capsys.readouterr().err
+
+
 def test_replay_refuses_bad_input(ros_msgs):
     from probe_cell.replay import Replayer
 
@@ -194,7 +229,11 @@ def test_replay_cli_in_a_separate_process(ros_context, ros_msgs, python_process,
         ]
     )
     ros_context.wait_for(
-        lambda: len(got) == N_TIPS or not child.alive(), 30.0, "the replayed tip poses"
+        # Keep waiting after a clean exit: the last messages may still be in our reader's
+        # queue. Stop early only if the replayer failed.
+        lambda: len(got) == N_TIPS or child.popen.poll() not in (None, 0),
+        30.0,
+        "the replayed tip poses",
     )
     assert child.popen.wait(timeout=15) == 0, child.output()
     assert [d for _, d in got] == tips

@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -120,6 +121,30 @@ class Replayer:
                 return False
             time.sleep(0.02)
 
+    def flush(self, timeout_s: float = 5.0) -> bool:
+        """Wait until every reliable subscriber has acknowledged what was published.
+
+        Publishing only queues a message; a process that exits right after the last
+        ``publish`` can take the tail of the recording with it. Call this before shutting
+        down.
+
+        Parameters
+        ----------
+        timeout_s : float
+            Total time to wait [s], shared by all publishers.
+
+        Returns
+        -------
+        bool
+            True if every publisher's data was acknowledged in time.
+        """
+        deadline = time.monotonic() + timeout_s
+        acked = True
+        for publisher in self._publishers.values():
+            remaining = max(0.0, deadline - time.monotonic())
+            acked &= publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+        return acked
+
     def play(
         self,
         *,
@@ -220,7 +245,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="SECONDS",
         help="wait up to this long for a subscriber on every topic before starting",
     )
+    parser.add_argument(
+        "--flush-timeout",
+        type=float,
+        default=5.0,
+        metavar="SECONDS",
+        help="at the end, wait up to this long for subscribers to acknowledge (default 5)",
+    )
     args = parser.parse_args(argv)
+    if not 0.0 <= args.flush_timeout < float("inf"):
+        parser.error(f"--flush-timeout must be finite and >= 0, got {args.flush_timeout!r}")
 
     apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=["probe-replay", *ros_args])
@@ -249,6 +283,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{report.max_lateness_s * 1e3:.1f} ms",
             flush=True,
         )
+        if not replayer.flush(args.flush_timeout):
+            print(
+                f"probe-replay: not every subscriber acknowledged the last messages within "
+                f"{args.flush_timeout:g} s",
+                flush=True,
+            )
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RecordingError as exc:
