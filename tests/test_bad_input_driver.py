@@ -385,8 +385,9 @@ def test_huge_plan_is_rejected_quickly_by_its_size(cell, huge_plan, home, stages
     rejected = assert_rejected_without_motion(cell, home, "huge", "plan message is ")
     assert f"plan message is {len(data)} bytes, more than {MAX_PLAN_BYTES}" in rejected.message
     # Deserialising 100 000 steps alone would take rclpy ~6 s: the size check comes first.
-    # (The wait includes the 5 ticks of the no-motion check.)
-    assert time.monotonic() - published < 2.0
+    # (The wait includes the 5 ticks of the no-motion check and moving 51 MB through DDS;
+    # 4 s leaves room for a loaded CI machine and still tells the two apart.)
+    assert time.monotonic() - published < 4.0
     assert_executes_a_valid_plan(cell, stages)
 
 
