@@ -1,4 +1,4 @@
-# The cell as three containers: planner, simulated driver, recorder.
+# The cell as four containers: planner, simulated driver, scene publisher, recorder.
 #
 #   docker compose -f docker/compose.yaml up --build     # from the repository root
 #   docker compose -f docker/compose.yaml exec planner probe-entrypoint \
@@ -39,11 +39,16 @@ services:
       PROBE_PLANNER_CACHE: /data/cache # graphs survive restarts (reloaded, not rebuilt)
     volumes:
       - planner-cache:/data/cache
-    depends_on: [driver, recorder]
+    depends_on: [driver, scene, recorder]
 
   driver:
     <<: *cell
     command: ["ros2", "run", "probe_driver_sim", "probe-driver-sim"]
+
+  # /scene markers (object, probe cones, caption) for Foxglove or RViz, also recorded.
+  scene:
+    <<: *cell
+    command: ["ros2", "run", "probe_cell", "probe-scene"]
 
   recorder:
     <<: *cell

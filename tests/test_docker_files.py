@@ -57,6 +57,7 @@ ROS_BASE_MODULES = {
     "std_msgs",
     "geometry_msgs",
     "sensor_msgs",
+    "visualization_msgs",  # common_interfaces, part of ros_core (REP 2001)
     "builtin_interfaces",
     "rcl_interfaces",
     "ament_index_python",
@@ -638,6 +639,7 @@ def test_security_policy_matches_the_nodes():
         "/probe_planner",
         "/probe_driver_sim",
         "/probe_recorder",
+        "/probe_scene",
         "/probe_operator",
     }
 
@@ -648,6 +650,7 @@ def test_security_policy_matches_the_nodes():
     planner_py = WS_SRC / "probe_planner" / "probe_planner" / "node.py"
     driver_py = WS_SRC / "probe_driver_sim" / "probe_driver_sim" / "node.py"
     recorder_py = WS_SRC / "probe_cell" / "probe_cell" / "recorder.py"
+    scene_py = WS_SRC / "probe_cell" / "probe_cell" / "scene_node.py"
 
     # Profile node names are the nodes' real names.
     def node_names(path: Path) -> set[str]:
@@ -664,6 +667,7 @@ def test_security_policy_matches_the_nodes():
         ("/probe_planner", planner_py),
         ("/probe_driver_sim", driver_py),
         ("/probe_recorder", recorder_py),
+        ("/probe_scene", scene_py),
     ):
         profiles = {p.get("node") for p in enclaves[enclave].iter("profile")}
         assert profiles <= node_names(path), f"{enclave}: {profiles} vs {node_names(path)}"
@@ -684,6 +688,16 @@ def test_security_policy_matches_the_nodes():
         if isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "CELL_TOPICS"
     )
     assert {t.lstrip("/") for t in cell_topics} <= _allowed(recorder, "topic", "subscribe")
+    scene = enclaves["/probe_scene"]
+    assert _string_calls(scene_py, "create_publisher", 1) <= _allowed(scene, "topic", "publish")
+    assert _string_calls(scene_py, "create_subscription", 1) <= _allowed(
+        scene, "topic", "subscribe"
+    )
+    # Only the scene node publishes /scene.
+    scene_publishers = [
+        p for p, e in enclaves.items() if "scene" in _allowed(e, "topic", "publish")
+    ]
+    assert scene_publishers == ["/probe_scene"]
     # The recorder only listens.
     assert _allowed(recorder, "topic", "publish") <= {"rosout", "parameter_events"}
     # The operator calls /plan and may cancel; the planner serves /plan.

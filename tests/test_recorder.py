@@ -39,6 +39,7 @@ def msgs(ros_import):
         "probe": ros_import("probe_msgs.msg"),
         "geometry": ros_import("geometry_msgs.msg"),
         "sensor": ros_import("sensor_msgs.msg"),
+        "visualization": ros_import("visualization_msgs.msg"),
         "serialization": ros_import("rclpy.serialization"),
     }
 
@@ -59,6 +60,13 @@ def _sample(msgs, topic: str, i: int):
         m.pose.orientation.z, m.pose.orientation.w = 0.6, 0.8
     elif topic == "/execution_status":
         m = p.ExecutionStatus(state=1, plan_id="plan-a", step_index=i, step_count=N, progress=i / N)
+    elif topic == "/scene":
+        v = msgs["visualization"]
+        marker = v.Marker(ns="tips", id=i, type=v.Marker.SPHERE_LIST, text=f"scene {i}")
+        marker.points = [g.Point(x=1e-6 * i, y=float(k)) for k in range(4)]
+        marker.header.stamp.sec, marker.header.stamp.nanosec = 1000 + i, 500
+        marker.header.frame_id = "world"
+        return v.MarkerArray(markers=[marker])  # (a MarkerArray has no header of its own)
     else:
         m = p.ManipulationPlan(plan_id=f"plan-{i}", object_name="cube", mesh="cube.stl")
         m.plan_json = json.dumps({"format": "probe-plan/1", "object": {"name": "cube"}, "i": i})
@@ -69,6 +77,12 @@ def _sample(msgs, topic: str, i: int):
 
 
 def _check_decoded(topic: str, decoded, i: int) -> None:
+    if topic == "/scene":
+        (marker,) = decoded.markers
+        assert (marker.header.stamp.sec, marker.header.stamp.nanosec) == (1000 + i, 500)
+        assert marker.id == i and marker.text == f"scene {i}" and len(marker.points) == 4
+        assert marker.points[3].y == 3.0 and marker.points[0].x == 1e-6 * i
+        return
     assert (decoded.header.stamp.sec, decoded.header.stamp.nanosec) == (1000 + i, 500)
     if topic == "/tip_poses":
         assert [p.position.x for p in decoded.poses] == [1e-6 * i] * 4
@@ -136,8 +150,13 @@ def test_round_trip_of_every_cell_topic(ros_context, msgs):
     for record, decoded in iter_decoded_messages(data):
         got[record.topic].append((record, decoded))
         assert record.schema_name == CELL_TOPICS[record.topic]
-        # publish_time is the header stamp; log_time the receive time (wall clock, now-ish).
-        assert record.publish_time_ns == (1000 + len(got[record.topic]) - 1) * 10**9 + 500
+        # publish_time is the header stamp (for a message without one, like MarkerArray,
+        # the DDS source timestamp: just before the receive time); log_time the receive
+        # time (wall clock, now-ish).
+        if record.topic == "/scene":
+            assert 0 <= record.log_time_ns - record.publish_time_ns < 10 * 10**9
+        else:
+            assert record.publish_time_ns == (1000 + len(got[record.topic]) - 1) * 10**9 + 500
         assert abs(record.log_time_ns - time.time_ns()) < 60 * 10**9
     for topic in CELL_TOPICS:
         assert len(got[topic]) == N, topic
@@ -163,7 +182,7 @@ def test_round_trip_of_every_cell_topic(ros_context, msgs):
     summary = make_reader(io.BytesIO(data)).get_summary()
     assert summary.statistics.message_count == N * len(CELL_TOPICS)
     assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
-    assert len(summary.schemas) == 5  # PoseArray, JointState, PoseStamped, 2 probe_msgs types
+    assert len(summary.schemas) == len(CELL_TOPICS)  # one per type (every topic has its own)
 
 
 def test_unknown_type_is_resolved_from_the_graph(ros_context, msgs):

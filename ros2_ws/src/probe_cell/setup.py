@@ -24,6 +24,7 @@ setup(
             "probe-mcap-recover = probe_cell.mcap_io:recover_main",
             "probe-replay = probe_cell.replay:main",
             "probe-review = probe_cell.review:main",
+            "probe-scene = probe_cell.scene_node:main",
             "probe-cell = probe_cell.cell:main",
             "probe-bench-load = probe_cell.loadbench:main",
         ],

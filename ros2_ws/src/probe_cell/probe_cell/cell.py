@@ -1,6 +1,7 @@
 """``probe-cell``: the whole cell in one process — plan, execute, record, review.
 
-Runs the planner node, the simulated driver and the MCAP recorder in one process (one
+Runs the planner node, the simulated driver, the scene publisher (``/scene`` markers, see
+:mod:`probe_cell.scene_node`) and the MCAP recorder in one process (one
 private rclpy context; each node spins its own single-threaded executor in its own thread,
 so that a graph build in the planner does not starve the driver's control ticks). It asks
 ``/plan`` for a reorientation of a bundled object with ``execute=true``, waits for the
@@ -95,6 +96,7 @@ def _log(line: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Imported here so that `probe-cell --help` stays fast.
+    from probe_cell.scene_node import SceneNode
     from probe_driver_sim.node import DriverSimNode
     from probe_planner.node import PlannerNode
 
@@ -106,6 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     apply_dds_defaults()  # discovery stays on this host unless configured
     rclpy.init(args=None, context=context)
     executors: list[SingleThreadedExecutor] = []
+    spinners: list[threading.Thread] = []
     nodes = []
     status = {"state": None, "last": None}
     done = threading.Event()
@@ -115,9 +118,10 @@ def main(argv: list[str] | None = None) -> int:
             context=context,
             parameter_overrides=[Parameter("time_scale", value=float(args.time_scale))],
         )
+        scene = SceneNode(context=context)
         rec_node = rclpy.create_node("probe_recorder", context=context)
         client_node = rclpy.create_node("probe_cell_client", context=context)
-        nodes = [planner, driver, rec_node, client_node]
+        nodes = [planner, driver, scene, rec_node, client_node]
         for n in nodes:
             ex = SingleThreadedExecutor(context=context)
             ex.add_node(n)
@@ -212,9 +216,15 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for ex in executors:
             ex.shutdown(timeout_sec=2.0)
+        # The spinner threads must be gone before the nodes and the context are: a thread
+        # still inside rclpy's C++ wait when the interpreter exits aborts the process
+        # ("terminate called without an active exception", exit status 134).
+        rclpy.try_shutdown(context=context)
+        for t in spinners:
+            if t.ident is not None:
+                t.join(timeout=5.0)
         for n in nodes:
             n.destroy_node()
-        rclpy.try_shutdown(context=context)
 
 
 if __name__ == "__main__":

@@ -61,6 +61,7 @@ CELL_TOPICS: dict[str, str] = {
     "/joint_states": "sensor_msgs/msg/JointState",
     "/object_pose": "geometry_msgs/msg/PoseStamped",
     "/execution_status": "probe_msgs/msg/ExecutionStatus",
+    "/scene": "visualization_msgs/msg/MarkerArray",
 }
 
 PLAN_TYPE = "probe_msgs/msg/ManipulationPlan"

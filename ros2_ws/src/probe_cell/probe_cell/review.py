@@ -29,7 +29,6 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 from PIL import Image
-from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from probe_cell.errors import RecordingError
@@ -40,6 +39,7 @@ from probe_cell.mcap_io import (
     iter_decoded_messages,
     read_metadata,
 )
+from probe_cell.scene import PROBE_COLOURS, ObjectGeometry, cone_basis, object_geometry
 
 __all__ = [
     "ObjectGeometry",
@@ -58,11 +58,9 @@ __all__ = [
 M_TO_UM = 1e6
 STATE_EXECUTING = 1
 KIND_COLOURS = {"rotate": "#4c72b0", "gait": "#dd8452", "translate": "#55a868"}
-PROBE_COLOURS = ("#d62728", "#2ca02c", "#1f77b4", "#9467bd")
 MESH_FACE = "#c8b27a"
 MESH_EDGE = "#7a6a40"
 MAX_GIF_BYTES = 3 * 1024 * 1024
-MAX_DRAWN_FACES = 2000
 
 
 @dataclass(frozen=True)
@@ -342,87 +340,6 @@ def render_timeline(rec: RunRecording, path: str | os.PathLike) -> Path:
 # -- 3D animation ------------------------------------------------------------------------
 
 
-@dataclass(frozen=True)
-class ObjectGeometry:
-    """Triangles of the drawn object, object frame O [µm].
-
-    Attributes
-    ----------
-    vertices_object_um : ndarray, shape (V, 3)
-    faces : ndarray of int, shape (F, 3)
-    source : str
-        What was drawn ("mesh <path>", "convex hull of mesh <path>", "contact hull", "none").
-    """
-
-    vertices_object_um: np.ndarray
-    faces: np.ndarray
-    source: str
-
-
-def _resolve_mesh(mesh: str, search_dirs: Sequence[Path]) -> Path | None:
-    if not mesh:
-        return None
-    candidate = Path(mesh)
-    options = [candidate] + [Path(d) / candidate for d in search_dirs]
-    options += [Path(d) / candidate.name for d in search_dirs]
-    try:
-        import probe_planner
-
-        options.append(Path(probe_planner.__file__).parent / "objects" / candidate.name)
-    except ImportError:
-        pass
-    return next((p for p in options if p.is_file()), None)
-
-
-def object_geometry(plan: dict | None, search_dirs: Sequence[Path] = ()) -> ObjectGeometry:
-    """The object to draw: the plan's mesh if the file exists, else the contacts' hull.
-
-    Parameters
-    ----------
-    plan : dict or None
-        ``probe-plan/1`` document (``object.mesh``, ``object.center`` [µm, mesh
-        coordinates], ``contacts[].point`` [µm, object frame]).
-    search_dirs : sequence of Path
-        Directories where a relative mesh path is also looked for.
-
-    Returns
-    -------
-    ObjectGeometry
-        Meshes with more than 2000 faces are drawn as their convex hull (fast to render).
-    """
-    plan = plan or {}
-    obj = plan.get("object") or {}
-    path = _resolve_mesh(str(obj.get("mesh") or ""), search_dirs)
-    if path is not None:
-        try:
-            import trimesh
-
-            mesh = trimesh.load(path, force="mesh")
-            center = np.asarray(obj.get("center") or [0.0, 0.0, 0.0], dtype=float)
-            source = f"mesh {path.name}"
-            if len(mesh.faces) > MAX_DRAWN_FACES:
-                mesh = mesh.convex_hull
-                source = f"convex hull of mesh {path.name}"
-            if len(mesh.faces):
-                return ObjectGeometry(
-                    np.asarray(mesh.vertices, dtype=float) - center,
-                    np.asarray(mesh.faces, dtype=np.int64),
-                    source,
-                )
-        except Exception:  # an unreadable mesh falls back to the contact hull
-            pass
-    points = np.asarray([c["point"] for c in plan.get("contacts") or []], dtype=float)
-    if points.shape[0] >= 4:
-        try:
-            hull = ConvexHull(points.reshape(-1, 3))
-            return ObjectGeometry(
-                points, np.asarray(hull.simplices, dtype=np.int64), "contact hull"
-            )
-        except Exception:  # coplanar contacts: draw none
-            pass
-    return ObjectGeometry(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int64), "none")
-
-
 def frame_indices(times_s: np.ndarray, max_frames: int) -> np.ndarray:
     """Indices of at most ``max_frames`` samples evenly spread in time (first and last kept).
 
@@ -461,11 +378,7 @@ def _nearest(times_s: np.ndarray, at_s: np.ndarray) -> np.ndarray:
 
 def _cone_lines(tip_um: np.ndarray, axis: np.ndarray, half_angle: float, length: float) -> list:
     """Polylines of a cone (tip → base circle, 4 generators, base circle) [µm]."""
-    axis = axis / np.linalg.norm(axis)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(axis, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(axis, u)
+    axis, u, v = cone_basis(axis)
     radius = length * np.tan(half_angle)
     ang = np.linspace(0, 2 * np.pi, 25)
     circle = tip_um + length * axis + radius * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * v)
