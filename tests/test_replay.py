@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import io
+import signal
 import threading
 import time
 
 import numpy as np
 import pytest
+from conftest import wait_for
 
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import CdrMcapWriter
@@ -184,6 +186,10 @@ def test_flush_waits_on_every_publisher_and_reports_a_miss(ros_msgs):
     node.log.clear()
     # A zero budget cannot wait for the (0.3 s) acknowledgement: reported, not hidden.
     assert not replayer.flush(0.0)
+    # After a shutdown (Ctrl-C) nothing is waited for.
+    node.log.clear()
+    node.context = type("Down", (), {"ok": staticmethod(lambda: False)})
+    assert not replayer.flush(5.0) and node.log == []
 
 
 def test_replay_cli_refuses_a_bad_flush_timeout(ros_msgs, tmp_path, capsys):
@@ -240,3 +246,24 @@ def test_replay_cli_in_a_separate_process(ros_context, ros_msgs, python_process,
     assert child.popen.wait(timeout=15) == 0, child.output()
     assert [d for _, d in got] == tips
     assert f"published {N_TIPS} messages in 1 pass(es)" in child.output()
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_replay_cli_stops_cleanly_on_a_signal(ros_msgs, python_process, tmp_path, signum):
+    # SIGTERM shuts the context down without a KeyboardInterrupt: the end-of-replay flush
+    # then meets a dead context (it raised RCLError before it checked).
+    data, _, _ = _recording(ros_msgs)
+    path = tmp_path / "run.mcap"
+    path.write_bytes(data)
+    child = python_process(["-m", "probe_cell.replay", str(path), "--loop"])
+    wait_for(
+        lambda: (
+            f"pass 1: {N_TIPS + N_STATUS}/{N_TIPS + N_STATUS}" in child.output()
+            or not child.alive()
+        ),
+        30.0,
+        message="the first pass",
+    )
+    child.popen.send_signal(signum)
+    assert child.popen.wait(timeout=15) == 0, child.output()
+    assert "Traceback" not in child.output()

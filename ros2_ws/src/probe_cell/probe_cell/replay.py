@@ -136,13 +136,19 @@ class Replayer:
         Returns
         -------
         bool
-            True if every publisher's data was acknowledged in time.
+            True if every publisher's data was acknowledged in time; False also when the
+            context has shut down (then nothing is waited for).
         """
         deadline = time.monotonic() + timeout_s
         acked = True
         for publisher in self._publishers.values():
+            if not self._node.context.ok():
+                return False  # shut down (Ctrl-C): nothing more will be delivered
             remaining = max(0.0, deadline - time.monotonic())
-            acked &= publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+            try:
+                acked &= publisher.wait_for_all_acked(Duration(nanoseconds=int(remaining * 1e9)))
+            except RuntimeError:  # rclpy's RCLError: the context shut down while we waited
+                return False
         return acked
 
     def play(
@@ -283,7 +289,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"{report.max_lateness_s * 1e3:.1f} ms",
             flush=True,
         )
-        if not replayer.flush(args.flush_timeout):
+        if node.context.ok() and not replayer.flush(args.flush_timeout):
             print(
                 f"probe-replay: not every subscriber acknowledged the last messages within "
                 f"{args.flush_timeout:g} s",
