@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import signal
 import sys
 import threading
 import time
@@ -31,7 +32,9 @@ from probe_msgs.msg import ExecutionStatus
 from probe_msgs.srv import Plan as PlanSrv
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from scipy.spatial.transform import Rotation
+from std_msgs.msg import Empty
 
 from probe_cell.recorder import McapRecorder
 from probe_cell.review import render_review
@@ -93,6 +96,89 @@ def _log(line: str) -> None:
     print(f"[probe-cell] {line}", flush=True)
 
 
+class _Stop(threading.Event):
+    """Set by SIGINT/SIGTERM; ``reason`` and ``code`` say which."""
+
+    reason = ""
+    code = 0
+
+    def trigger(self, signum: int, _frame: object = None) -> None:
+        name = signal.Signals(signum).name
+        self.reason, self.code = f"{name} received", 128 + signum
+        self.set()
+
+
+def _wait(event: threading.Event, stop: threading.Event, timeout: float) -> bool:
+    """Wait for ``event`` or ``stop`` (whichever first) up to ``timeout`` [s]; True if
+    ``event`` is set."""
+    deadline = time.monotonic() + timeout
+    while not event.is_set() and not stop.is_set():
+        remaining = deadline - time.monotonic()
+        if remaining <= 0:
+            break
+        event.wait(min(remaining, 0.05))
+    return event.is_set()
+
+
+def _plan_and_execute(args, client_node, status: dict, done: threading.Event, stop: _Stop) -> int:
+    """Call /plan with ``execute=true`` and wait for the driver; the exit status."""
+    cli = client_node.create_client(PlanSrv, "plan")
+    t0 = time.monotonic()
+    while not cli.service_is_ready():
+        if stop.is_set():
+            return stop.code
+        if time.monotonic() - t0 > 30.0:
+            _log("the /plan service did not come up")
+            return 1
+        time.sleep(0.05)
+    req = PlanSrv.Request()
+    req.object_name = args.object
+    req.start_orientation = Quaternion(
+        x=args.start[0], y=args.start[1], z=args.start[2], w=args.start[3]
+    )
+    req.goal_orientation = Quaternion(
+        x=args.goal[0], y=args.goal[1], z=args.goal[2], w=args.goal[3]
+    )
+    req.start_position = Point()
+    req.goal_position = Point()
+    req.sampling = args.sampling
+    req.generations = args.generations
+    req.adhesion = args.adhesion
+    req.execute = True
+    _log(
+        f"planning {args.object}: start {args.start} -> goal "
+        f"[{', '.join(f'{v:.4f}' for v in args.goal)}] (the first run builds the "
+        "graph; later runs load it from the cache)"
+    )
+    status["state"] = "running"
+    future = cli.call_async(req)
+    planned = threading.Event()
+    future.add_done_callback(lambda _: planned.set())
+    if not _wait(planned, stop, args.timeout):
+        if stop.is_set():
+            return stop.code
+        _log("planning timed out")
+        return 1
+    res = future.result()
+    if not res.success:
+        _log(f"planning failed [{res.error_code}]: {res.message}")
+        return 3
+    plan = res.plan
+    _log(
+        f"plan: {len(plan.steps)} steps, cost {plan.cost_total:.3f} rad "
+        f"(rotation {plan.cost_rotation:.3f} + gait {plan.cost_gait:.3f}), "
+        f"planned in {res.planning_time:.2f} s on a graph of {res.graph.nodes} nodes"
+    )
+    if not _wait(done, stop, max(1.0, args.timeout - (time.monotonic() - t0))):
+        if stop.is_set():
+            return stop.code
+        _log("execution did not finish in time")
+        return 1
+    detail = f": {status['message']}" if status.get("message") else ""
+    _log(f"execution {status['state']}{detail}")
+    return 0 if status["state"] == "succeeded" else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Imported here so that `probe-cell --help` stays fast.
@@ -106,7 +192,16 @@ def main(argv: list[str] | None = None) -> int:
 
     context = rclpy.Context()
     apply_dds_defaults()  # discovery stays on this host unless configured
-    rclpy.init(args=None, context=context)
+    # Our own handlers: SIGINT/SIGTERM cancel the plan and close the recording cleanly
+    # (rclpy's would shut the context down under the recorder, and SIGTERM killed the
+    # process with the MCAP file unfinished).
+    rclpy.init(args=None, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    stop = _Stop()
+    previous = (
+        {sig: signal.signal(sig, stop.trigger) for sig in (signal.SIGINT, signal.SIGTERM)}
+        if threading.current_thread() is threading.main_thread()  # (only it may set them)
+        else {}
+    )
     executors: list[SingleThreadedExecutor] = []
     spinners: list[threading.Thread] = []
     nodes = []
@@ -144,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
                 done.set()
 
         client_node.create_subscription(ExecutionStatus, "execution_status", on_status, 50)
+        cancel_pub = client_node.create_publisher(Empty, "cancel", 10)
         spinners = [threading.Thread(target=ex.spin, daemon=True) for ex in executors]
         with open(mcap_path, "wb") as fh:
             recorder = McapRecorder(
@@ -153,64 +249,29 @@ def main(argv: list[str] | None = None) -> int:
             )
             for t in spinners:
                 t.start()
-            cli = client_node.create_client(PlanSrv, "plan")
-            if not cli.wait_for_service(timeout_sec=30.0):
-                _log("the /plan service did not come up")
-                return 1
-            req = PlanSrv.Request()
-            req.object_name = args.object
-            req.start_orientation = Quaternion(
-                x=args.start[0], y=args.start[1], z=args.start[2], w=args.start[3]
-            )
-            req.goal_orientation = Quaternion(
-                x=args.goal[0], y=args.goal[1], z=args.goal[2], w=args.goal[3]
-            )
-            req.start_position = Point()
-            req.goal_position = Point()
-            req.sampling = args.sampling
-            req.generations = args.generations
-            req.adhesion = args.adhesion
-            req.execute = True
-            _log(
-                f"planning {args.object}: start {args.start} -> goal "
-                f"[{', '.join(f'{v:.4f}' for v in args.goal)}] (the first run builds the "
-                "graph; later runs load it from the cache)"
-            )
-            status["state"] = "running"
-            future = cli.call_async(req)
-            t0 = time.monotonic()
-            while not future.done():
-                if time.monotonic() - t0 > args.timeout:
-                    _log("planning timed out")
-                    return 1
-                time.sleep(0.05)
-            res = future.result()
-            if not res.success:
-                _log(f"planning failed [{res.error_code}]: {res.message}")
-                return 3
-            plan = res.plan
-            _log(
-                f"plan: {len(plan.steps)} steps, cost {plan.cost_total:.3f} rad "
-                f"(rotation {plan.cost_rotation:.3f} + gait {plan.cost_gait:.3f}), "
-                f"planned in {res.planning_time:.2f} s on a graph of {res.graph.nodes} nodes"
-            )
-            if not done.wait(timeout=max(1.0, args.timeout - (time.monotonic() - t0))):
-                _log("execution did not finish in time")
-                return 1
-            detail = f": {status['message']}" if status.get("message") else ""
-            _log(f"execution {status['state']}{detail}")
-            # Let the last samples reach the recorder before closing the file.
-            time.sleep(0.5)
-            counts = recorder.close()
+            try:
+                code = _plan_and_execute(args, client_node, status, done, stop)
+            finally:
+                if stop.is_set():
+                    _log(f"{stop.reason}: cancelling the plan and closing the recording")
+                    cancel_pub.publish(Empty())
+                # Let the last samples reach the recorder before closing the file; on
+                # every path, so that even a failed or interrupted run leaves a complete
+                # MCAP file.
+                time.sleep(0.5)
+                counts = recorder.close()
         _log(
             f"recorded {sum(counts.values())} messages: "
             + ", ".join(f"{t} {c}" for t, c in sorted(counts.items()))
         )
-        files = render_review(mcap_path, out / "review")
         _log(f"recording: {mcap_path}")
+        if counts.get("/tip_poses", 0) == 0:
+            _log("nothing to review (no tip poses recorded)")
+            return code
+        files = render_review(mcap_path, out / "review")
         for path in (files.index_html, files.timeline_png, files.animation_gif):
             _log(f"review:    {path}")
-        return 0 if status["state"] == "succeeded" else 1
+        return code
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130
     finally:
@@ -225,6 +286,8 @@ def main(argv: list[str] | None = None) -> int:
                 t.join(timeout=5.0)
         for n in nodes:
             n.destroy_node()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":
