@@ -258,21 +258,29 @@ def test_gait_and_translate_move_along_axes_and_together(trajectory, plan, stage
         t = np.linspace(trajectory.starts[i], trajectory.ends[i], 101)
         sample = trajectory.sample(t)
         moved = sample.tips_world - sample.tips_world[0]
-        if seg.phase in ("attach", "detach", "engage"):
+        if seg.phase in ("attach", "detach", "engage", "lift"):
             # along each probe's own axis only, object still
             assert np.allclose(np.cross(moved, axes), 0.0, atol=1e-9)
             assert np.ptp(sample.object_position, axis=0).max() == 0.0
             assert np.ptp(sample.object_orientation, axis=0).max() == 0.0
+        if seg.phase in ("approach", "reposition"):
+            # at a constant height along each probe's axis (in the plane above the object)
+            assert np.allclose(np.einsum("nkj,kj->nk", moved, axes), 0.0, atol=1e-9)
         if seg.phase == "detach":
             k = int(np.flatnonzero(np.linalg.norm(moved[-1], axis=1))[0])
-            assert np.isclose(moved[-1, k] @ axes[k], stages[k].retract_distance)
+            rise = moved[-1, k] @ axes[k]
+            height = (sample.tips_world[-1, k] - sample.object_position[-1]) @ axes[k]
+            # at least the retract distance, and up to the clearance height
+            assert rise >= stages[k].retract_distance - 1e-9
+            clearance = plan.clearance_radius + stages[k].retract_distance
+            assert height >= clearance - 1e-9
+            assert np.isclose(rise, stages[k].retract_distance) or np.isclose(height, clearance)
         if seg.phase == "translate":
             step = plan.steps[seg.step_index]
-            engaged = np.asarray(step.grasp_before) != 0
-            assert np.allclose(moved[-1, engaged], step.translation_world, atol=1e-9)
-            assert np.all(moved[:, ~engaged] == 0.0)
+            # grasp, object and idle probes alike move by the translation
+            assert np.allclose(moved[-1], step.translation_world, atol=1e-9)
             obj = sample.object_position - sample.object_position[0]
-            assert np.allclose(obj[:, None, :], moved[:, engaged], atol=1e-9)
+            assert np.allclose(obj[:, None, :], moved, atol=1e-9)
     end = trajectory.sample(trajectory.duration)
     assert np.allclose(end.object_position, plan.goal_position, atol=1e-9)
     assert Rotation.from_quat(end.object_orientation).approx_equal(
@@ -330,7 +338,8 @@ def test_rejects_tip_outside_stage_limits(plan, stages, home):
     reasons = err.value.reasons
     assert any("probe 1 tip leaves its stage limits in step 0 (translate)" in r for r in reasons)
     assert any("x = " in r and "> 5000 µm" in r for r in reasons)
-    assert not any("probe 4" in r for r in reasons)  # idle, stays put
+    # The idle probe moves with the object (keeping clear of it), so it leaves too.
+    assert any("probe 4 tip leaves its stage limits in step 0 (translate)" in r for r in reasons)
 
 
 def test_rejects_an_arc_that_leaves_the_stage_between_samples(plan, stages, home):

@@ -189,6 +189,7 @@ def driver_plan_from_msg(msg: ManipulationPlan) -> DriverPlan:
         goal_position=um_from_xyz(msg.goal.position),
         steps=tuple(plan_step_from_msg(s) for s in msg.steps),
         object_name=msg.object_name,
+        object_radius=float(msg.object_radius) * UM_PER_M,
     )
 
 
@@ -223,6 +224,7 @@ def plan_msg_from_driver_plan(
         header=Header(stamp=stamp or Time(), frame_id=frame_id),
         plan_id=plan.plan_id,
         object_name=plan.object_name,
+        object_radius=float(plan.object_radius) / UM_PER_M,
         probes=[
             Probe(id=pid, axis=vector3_from_array(axis))
             for pid, axis in zip(plan.probe_ids, plan.probe_axes_world, strict=True)

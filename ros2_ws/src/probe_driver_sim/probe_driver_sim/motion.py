@@ -12,7 +12,8 @@ profile (:class:`TrapezoidProfile`):
 
 - :class:`LinearSegment`: tips (and possibly the object) move on straight lines,
   synchronised on one normalised profile ``s(t) ∈ [0, 1]`` whose limits come from the
-  slowest moving probe (approach, gait attach/detach, translate);
+  slowest moving probe (lift, approach, engage, gait reposition/attach/detach,
+  translate);
 - :class:`RotateSegment`: the object turns about a world axis through its centre ``c`` by
   ``s(t)``; grasping tips follow ``c + rot(u, s) R_before p_k`` exactly, idle tips hold.
 """
@@ -443,6 +444,9 @@ class DriverPlan:
     start_grasp : tuple of 4 int
     steps : tuple of PlanStep
     object_name : str
+    object_radius : float
+        Bounding radius of the object about its centre O [µm] (0: unknown; the contacts'
+        largest distance from O is used then, see :attr:`clearance_radius`).
     """
 
     plan_id: str
@@ -457,9 +461,11 @@ class DriverPlan:
     goal_position: np.ndarray
     steps: tuple[PlanStep, ...]
     object_name: str = ""
+    object_radius: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "probe_ids", tuple(int(x) for x in self.probe_ids))
+        object.__setattr__(self, "object_radius", float(self.object_radius))
         axes = np.array(self.probe_axes_world, dtype=float).reshape(-1, 3)
         object.__setattr__(self, "probe_axes_world", axes)
         ids = np.array(self.contact_ids, dtype=np.int64).reshape(-1)
@@ -479,6 +485,14 @@ class DriverPlan:
                 self, name, _vector(getattr(self, name), shape, name, error=_rejected)
             )
         object.__setattr__(self, "steps", tuple(self.steps))
+
+    @property
+    def clearance_radius(self) -> float:
+        """Radius [µm] of a ball about O that holds the object: ``object_radius``, and at
+        least the farthest contact point (they lie on the surface)."""
+        pts = self.contact_points_object
+        farthest = float(np.max(np.linalg.norm(pts, axis=1))) if len(pts) else 0.0
+        return max(self.object_radius, farthest)
 
     def contact_points(self, grasp) -> np.ndarray:
         """Object-frame points of a grasp's contacts, shape (4, 3) [µm]; rows of idle = 0.
@@ -924,11 +938,30 @@ def _engaged(grasp) -> np.ndarray:
 def build_trajectory(plan: DriverPlan, stages, state: DriverState) -> Trajectory:
     """Turn a (structurally checked) plan into the driver's trajectory from ``state``.
 
-    When ``state`` holds no object, an approach comes first: the object is placed at the
-    plan's start pose, every grasping probe moves in a straight line to its retracted point
-    ``x_c + d_k a_k`` and then along its axis onto its contact ``x_c = c + R p``; idle
-    probes stay where they are. The driver carries the object pose forward itself (each
-    rotation ends at ``rot(u, θ) · q_before``), so the tips stay exactly on ``c + R p``.
+    Free moves keep every probe that does not hold the object clear of it (docs/driver.md,
+    "Free moves"). With ``R`` = :attr:`DriverPlan.clearance_radius` and ``d_k`` the retract
+    distance, the *clearance height* of probe k is ``h_k = R + d_k`` above the object
+    centre ``c`` along its own axis ``a_k``: a tip with ``(tip - c)·a_k ≥ h_k`` has its
+    whole cone (which opens along ``+a_k``) beyond the plane that bounds the ball of
+    radius R about c, so neither the object nor any rotation of it about c can touch it.
+
+    - Approach (when ``state`` holds no object): the object is placed at the plan's start
+      pose; every probe below its clearance height first rises along its axis (``lift``;
+      the cone moves into itself, so this is safe from wherever it is); each grasping
+      probe then moves at its height to the point above its contact on its axis
+      (``approach``) and descends along the axis onto ``x_c = c + R p`` (``engage``).
+    - Gait: the attaching probe, idle at or above its clearance height, moves at its
+      height to above its new contact (``reposition``) and descends onto it (``attach``);
+      the detaching one rises along its axis by ``d_k``, and further if needed, up to its
+      clearance height (``detach``). An accessible contact's cone lies on the free side of
+      the contact's tangent plane, which the object does not cross, and so does every cone
+      above it on the same axis.
+    - Rotation: idle probes hold still, above their clearance heights.
+    - Translation: the grasping tips and the object move together; idle probes move with
+      them, keeping their clearance.
+
+    The driver carries the object pose forward itself (each rotation ends at
+    ``rot(u, θ) · q_before``), so the tips stay exactly on ``c + R p``.
 
     Parameters
     ----------
@@ -946,10 +979,15 @@ def build_trajectory(plan: DriverPlan, stages, state: DriverState) -> Trajectory
     stages = check_stages(stages)
     axes = np.array([s.axis_world for s in stages])
     retract = np.array([s.retract_distance for s in stages])
+    clearance = plan.clearance_radius + retract  # (4,) [µm] above c along each axis
     tips = state.tips_world.copy()
     q = quat_normalize(plan.start_orientation)
     c = plan.start_position.copy()
     segments: list = []
+
+    def heights(points: np.ndarray) -> np.ndarray:
+        """Height of each probe's point above c along its own axis, shape (4,) [µm]."""
+        return np.einsum("kj,kj->k", points - c, axes)
 
     def linear(tips_end, step_index, phase, grasp, position_end=None):
         nonlocal tips, c
@@ -970,12 +1008,19 @@ def build_trajectory(plan: DriverPlan, stages, state: DriverState) -> Trajectory
         )
         tips, c = tips_end.copy(), position_end.copy()
 
+    def lift(free: np.ndarray, step_index: int, grasp) -> None:
+        """Raise the ``free`` probes that are below their clearance height, if any."""
+        rise = np.where(free, np.maximum(0.0, clearance - heights(tips)), 0.0)
+        if np.any(rise > 0.0):
+            linear(tips + rise[:, None] * axes, step_index, "lift", grasp)
+
     if not state.holding:
         grasp = plan.start_grasp
         engaged = _engaged(grasp)
         contacts_world = object_points_world(c, q, plan.contact_points(grasp))
-        retracted = np.where(engaged[:, None], contacts_world + retract[:, None] * axes, tips)
-        linear(retracted, -1, "approach", None)
+        lift(np.ones(N_PROBES, dtype=bool), -1, None)
+        over = contacts_world + (heights(tips) - heights(contacts_world))[:, None] * axes
+        linear(np.where(engaged[:, None], over, tips), -1, "approach", None)
         linear(np.where(engaged[:, None], contacts_world, tips), -1, "engage", None)
 
     for i, step in enumerate(plan.steps):
@@ -1007,20 +1052,29 @@ def build_trajectory(plan: DriverPlan, stages, state: DriverState) -> Trajectory
             before, after = np.asarray(step.grasp_before), np.asarray(step.grasp_after)
             k_a = int(np.flatnonzero((before == 0) & (after != 0))[0])
             k_d = int(np.flatnonzero((before != 0) & (after == 0))[0])
+            only_a = np.arange(N_PROBES) == k_a
+            lift(only_a, i, step.grasp_before)  # (idle probes normally are above already)
             contact = object_points_world(c, q, plan.contact_points(step.grasp_after)[[k_a]])[0]
+            above = heights(tips)[k_a] - float((contact - c) @ axes[k_a])
             target = tips.copy()
-            target[k_a] = contact + retract[k_a] * axes[k_a]
+            target[k_a] = contact + above * axes[k_a]
             linear(target, i, "reposition", step.grasp_before)
             target = tips.copy()
             target[k_a] = contact
             linear(target, i, "attach", step.grasp_before)
+            rise = max(retract[k_d], clearance[k_d] - heights(tips)[k_d])
             target = tips.copy()
-            target[k_d] = tips[k_d] + retract[k_d] * axes[k_d]
+            target[k_d] = tips[k_d] + rise * axes[k_d]
             linear(target, i, "detach", step.grasp_after)
         else:
-            engaged = _engaged(step.grasp_before)
-            target = np.where(engaged[:, None], tips + step.translation_world, tips)
-            linear(target, i, "translate", step.grasp_before, c + step.translation_world)
+            # Everything moves with the object: the grasp holds it, idle probes keep clear.
+            linear(
+                tips + step.translation_world,
+                i,
+                "translate",
+                step.grasp_before,
+                c + step.translation_world,
+            )
 
     if not segments:  # holding already and nothing to do: one still segment
         linear(tips.copy(), -1, "hold", state.grasp)

@@ -116,9 +116,8 @@ def synthetic_plan(
             step_kind = StepKind.GAIT
         elif kind == "translate":
             delta = np.asarray(spec[1], dtype=float)
-            engaged = np.asarray(grasp) != 0
             c = c + delta
-            tips = np.where(engaged[:, None], tips + delta, tips)
+            tips = tips + delta  # idle probes move with the object (they keep clear of it)
             step_kind = StepKind.TRANSLATE
         else:
             raise ValueError(f"unknown step kind {kind!r}")
@@ -141,6 +140,7 @@ def synthetic_plan(
         goal_position=c,
         steps=tuple(records),
         object_name="cube",
+        object_radius=half_side * np.sqrt(3.0),  # the cube's corners
     )
 
 

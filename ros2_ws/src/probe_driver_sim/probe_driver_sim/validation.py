@@ -65,6 +65,7 @@ def _finite_problems(plan: DriverPlan) -> list[str]:
         ("start position", plan.start_position),
         ("goal orientation", plan.goal_orientation),
         ("goal position", plan.goal_position),
+        ("object radius", np.array([plan.object_radius])),
     ]
     for i, step in enumerate(plan.steps):
         name = _step_name(plan, i)
@@ -155,6 +156,8 @@ def plan_problems(plan: DriverPlan, stages, state: DriverState) -> list[str]:
                     f"probe {stage.probe_id} axis {_fmt(axis)} differs from the driver's "
                     f"{_fmt(stage.axis_world)} by {angle:.3g} rad"
                 )
+    if plan.object_radius < 0.0:
+        problems.append(f"object radius must be >= 0, got {plan.object_radius:g} µm")
     ids = plan.contact_ids
     if len(set(ids.tolist())) != len(ids) or np.any(ids < 1):
         problems.append(f"contact ids must be distinct and >= 1, got {ids.tolist()}")

@@ -6,6 +6,7 @@ string plan_id                   # unique id of this plan (used by ExecutionStat
 string object_name               # object name as known to the planner
 string mesh                      # mesh file the object was loaded from
 geometry_msgs/Point object_center   # origin of the object frame O in mesh coordinates [m]
+float64 object_radius            # bounding radius of the object about O (farthest vertex) [m]; 0 = unknown
 
 Probe[] probes                   # the four probes, in order 1..4
 ContactPoint[] contacts          # the candidate contact points (ids 1..n_c)

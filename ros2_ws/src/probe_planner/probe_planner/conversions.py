@@ -564,12 +564,16 @@ def plan_msg_from_plan(
         document of the same plan (µm, µN).
     """
     offsets = idle_tip_offsets(plan, object_radius, retract_distances)
+    if object_radius is None:  # the contacts' bound, as idle_tip_offsets uses
+        points = np.asarray(plan.contact_points).reshape(-1, 3)
+        object_radius = float(np.max(np.linalg.norm(points, axis=1))) if len(points) else 0.0
     return ManipulationPlan(
         header=Header(stamp=stamp, frame_id=frame_id),
         plan_id=plan_id,
         object_name=plan.object_name,
         mesh=plan.mesh,
         object_center=point_msg_from_point(plan.center_mesh),
+        object_radius=float(object_radius) / UM_PER_M,
         probes=[
             Probe(
                 id=k + 1,

@@ -1,0 +1,156 @@
+"""Free moves keep clear of the object: a brute-force check of the driver's trajectories.
+
+For real plans (the planner on ``cam`` and ``bracket``, seeded random goals) and the
+synthetic cube plan, the driver's trajectory is sampled densely; at every sample the object
+is posed and its surface densely sampled, and no sample point may lie inside any probe's
+cone, except right at the apex of a probe that holds it there. Idle probes must also be at
+or above their clearance height during every rotation. Before the driver kept idle probes
+only ``d_k`` off their last contact, ``bracket`` with :data:`GRAZING_GOAL` grazed idle
+probe 4 while rotating (0.5 µm deep); that plan is checked first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from probe_driver_sim.config import load_driver_settings, load_stages
+from probe_driver_sim.motion import DriverState, RotateSegment, build_trajectory, home_tips_world
+
+APEX_EXCLUSION_UM = 1.0  # surface points this close to a holding probe's apex are its contact
+DEPTH_TOL_UM = 1e-3
+SAMPLES_PER_SEGMENT = 40
+
+
+@pytest.fixture(scope="module")
+def stages():
+    return load_stages()
+
+
+@pytest.fixture(scope="module")
+def home(stages):
+    settings = load_driver_settings()
+    return home_tips_world(stages, settings.home_center, settings.home_distance)
+
+
+def _penetrations(traj, surface_object_um, stages, half_angle, length_um):
+    """Deepest penetration [µm] of the object into each probe's cone over the trajectory,
+    shape (4,) (<= 0: clear), and where (time, phase) the worst one happens."""
+    axes = np.array([s.axis_world for s in stages])
+    # Every segment sampled alike (a short rotation matters as much as a long move).
+    t = np.concatenate(
+        [
+            np.linspace(a, b, SAMPLES_PER_SEGMENT)
+            for a, b in zip(traj.starts, traj.ends, strict=True)
+        ]
+    )
+    sample = traj.sample(t)
+    rot = Rotation.from_quat(sample.object_orientation)
+    worst = np.full(4, -np.inf)
+    where = [None] * 4
+    tan = np.tan(half_angle)
+    for i in range(len(t)):
+        world = rot[i].apply(surface_object_um) + sample.object_position[i]
+        for k in range(4):
+            rel = world - sample.tips_world[i, k]
+            h = rel @ axes[k]
+            radial = np.linalg.norm(rel - h[:, None] * axes[k], axis=1)
+            # depth inside the (finite) cone, measured normal to its surface
+            depth = (h * tan - radial) * np.cos(half_angle)
+            depth = np.where((h > 0) & (h <= length_um), depth, -np.inf)
+            depth[np.linalg.norm(rel, axis=1) < APEX_EXCLUSION_UM] = -np.inf
+            d = float(depth.max())
+            if d > worst[k]:
+                worst[k] = d
+                where[k] = (float(t[i]), traj.segments[traj.segment_at(float(t[i]))].phase)
+    return worst, where
+
+
+def _check_idle_clearance(traj, plan, stages):
+    axes = np.array([s.axis_world for s in stages])
+    clearance = plan.clearance_radius + np.array([s.retract_distance for s in stages])
+    for i, seg in enumerate(traj.segments):
+        if not isinstance(seg, RotateSegment):
+            continue
+        sample = traj.sample(np.linspace(traj.starts[i], traj.ends[i], 50))
+        heights = np.einsum("nkj,kj->nk", sample.tips_world - sample.object_position[:, None], axes)
+        idle = ~seg.grasping
+        assert np.all(heights[:, idle] >= clearance[idle] - 1e-9), (i, heights[:, idle].min())
+
+
+#: A goal whose plan the old driver (idle probes only d_k off their last contact) executed
+#: with the rotating bracket grazing idle probe 4 by 0.5 µm.
+GRAZING_GOAL = (0.58146245756191, 0.7079557950784923, -0.32672988313802653, -0.23226619669132967)
+
+
+def _real_plans(name, n_goals, tmp_path_factory, extra_goals=()):
+    require = pytest.importorskip
+    require("probe_msgs.msg")
+    from rclpy.time import Time
+
+    from probe_driver_sim.conversions import driver_plan_from_msg
+    from probe_planner.conversions import plan_msg_from_plan
+    from probe_planner.core.errors import NoPathError
+    from probe_planner.core.objects import load_bundled
+    from probe_planner.core.params import PlannerParams
+    from probe_planner.core.planner import Planner, PlanRequest
+    from probe_planner.core.probes import default_probe_set
+
+    obj = load_bundled(name)
+    probes = default_probe_set()
+    planner = Planner(obj, probes, PlannerParams(), cache_dir=tmp_path_factory.mktemp(name))
+    rng = np.random.default_rng(0)
+    plans = []
+    goals = [Rotation.random(random_state=int(rng.integers(1e9))).as_quat() for _ in range(n_goals)]
+    for i, goal in enumerate([*extra_goals, *goals]):
+        try:
+            plan = planner.plan(PlanRequest((0.0, 0.0, 0.0, 1.0), tuple(goal)))
+        except NoPathError:
+            continue
+        msg = plan_msg_from_plan(
+            plan,
+            "world",
+            Time().to_msg(),
+            f"{name}-{i}",
+            object_radius=obj.radius,
+            retract_distances=[p.retract_distance for p in probes],
+        )
+        plans.append(driver_plan_from_msg(msg))
+    return obj, probes, plans
+
+
+@pytest.mark.parametrize(("name", "n_goals"), [("bracket", 8), ("cam", 4)])
+def test_no_probe_cone_enters_the_object_on_real_plans(
+    name, n_goals, stages, home, tmp_path_factory
+):
+    import trimesh
+
+    extra = [GRAZING_GOAL] if name == "bracket" else []
+    obj, probes, plans = _real_plans(name, n_goals, tmp_path_factory, extra)
+    if name == "bracket":
+        assert plans[0].plan_id == "bracket-0", "the grazing regression goal became unreachable"
+    assert len(plans) >= 3, "too few reachable goals to say anything"
+    surface, _ = trimesh.sample.sample_surface_even(obj.mesh, 10000, seed=1)
+    surface = np.vstack([surface, obj.mesh.vertices])
+    for plan in plans:
+        traj = build_trajectory(plan, stages, DriverState(home))
+        worst, where = _penetrations(traj, surface, stages, probes[0].half_angle, probes[0].length)
+        assert np.all(worst <= DEPTH_TOL_UM), (plan.plan_id, worst, where)
+        _check_idle_clearance(traj, plan, stages)
+
+
+def test_idle_probes_keep_their_clearance_on_the_synthetic_plan(stages, home):
+    # The synthetic cube's contacts are not checked for accessibility, so only the idle
+    # probes' clearance (the geometric invariant of the free moves) is checked here.
+    from probe_driver_sim.synthetic import default_synthetic_plan
+
+    plan = default_synthetic_plan(stages)
+    assert plan.clearance_radius == pytest.approx(100.0 * np.sqrt(3.0))
+    traj = build_trajectory(plan, stages, DriverState(home))
+    _check_idle_clearance(traj, plan, stages)
+    # Starting below the clearance height, the approach lifts every probe first.
+    low = plan.start_position + 0.2 * (home - plan.start_position)  # 200 µm < 323 µm
+    lifted = build_trajectory(plan, stages, DriverState(low))
+    assert lifted.segments[0].phase == "lift"
+    _check_idle_clearance(lifted, plan, stages)
