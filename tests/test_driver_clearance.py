@@ -4,9 +4,11 @@ For real plans (the planner on ``cam`` and ``bracket``, seeded random goals) and
 synthetic cube plan, the driver's trajectory is sampled densely; at every sample the object
 is posed and its surface densely sampled, and no sample point may lie inside any probe's
 cone, except right at the apex of a probe that holds it there. Idle probes must also be at
-or above their clearance height during every rotation. Before the driver kept idle probes
-only ``d_k`` off their last contact, ``bracket`` with :data:`GRAZING_GOAL` grazed idle
-probe 4 while rotating (0.5 µm deep); that plan is checked first.
+or above their clearance height during every rotation, and no two probe cones may meet
+(exact infinite-cone test of the planner's collision module) at any sample. Before, the
+driver kept idle probes only ``d_k`` off their last contact, and ``bracket`` with
+:data:`GRAZING_GOAL` grazed idle probe 4 while rotating (0.5 µm deep); that plan is
+checked first.
 """
 
 from __future__ import annotations
@@ -65,6 +67,27 @@ def _penetrations(traj, surface_object_um, stages, half_angle, length_um):
                 worst[k] = d
                 where[k] = (float(t[i]), traj.segments[traj.segment_at(float(t[i]))].phase)
     return worst, where
+
+
+def _cone_pairs_that_meet(traj, stages, half_angle):
+    """Probe pairs whose (infinite, hence conservative) cones meet at some sample."""
+    from probe_planner.core.collision import cones_intersect
+
+    axes = np.array([s.axis_world for s in stages])
+    t = np.concatenate(
+        [
+            np.linspace(a, b, SAMPLES_PER_SEGMENT)
+            for a, b in zip(traj.starts, traj.ends, strict=True)
+        ]
+    )
+    tips = traj.sample(t).tips_world
+    met = {}
+    for i in range(4):
+        for j in range(i + 1, 4):
+            hit = cones_intersect(tips[:, j] - tips[:, i], axes[i], axes[j], half_angle, half_angle)
+            if hit.any():
+                met[(i + 1, j + 1)] = float(t[np.argmax(hit)])
+    return met
 
 
 def _check_idle_clearance(traj, plan, stages):
@@ -138,6 +161,9 @@ def test_no_probe_cone_enters_the_object_on_real_plans(
         worst, where = _penetrations(traj, surface, stages, probes[0].half_angle, probes[0].length)
         assert np.all(worst <= DEPTH_TOL_UM), (plan.plan_id, worst, where)
         _check_idle_clearance(traj, plan, stages)
+        # Not guaranteed by construction for free moves (the planner checks the grasping
+        # cones only), but it holds for these plans and must not regress.
+        assert _cone_pairs_that_meet(traj, stages, probes[0].half_angle) == {}, plan.plan_id
 
 
 def test_idle_probes_keep_their_clearance_on_the_synthetic_plan(stages, home):
