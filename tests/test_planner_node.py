@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import re
 import threading
 import uuid
@@ -394,6 +395,13 @@ def test_the_yaml_file_holds_the_declared_defaults():
 
 
 def _node_with(args=None, overrides=()):
+    """The settings a PlannerNode reads from ``args`` / ``overrides``; the node is destroyed.
+
+    The node lives for milliseconds, so its participant is destroyed while discovery of
+    the module's other participant is still in flight; Fast DDS 2.14 then once hung in
+    ``DomainParticipant::set_listener`` (busy-waiting on a discovery callback, cf.
+    eProsima/Fast-DDS#6513). On a domain of its own there is nothing to discover.
+    """
     rclpy = require_module("rclpy")
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -401,7 +409,8 @@ def _node_with(args=None, overrides=()):
     from probe_planner.node import PlannerNode
 
     context = Context()
-    rclpy.init(context=context, args=args)
+    run_domain = int(os.environ.get("ROS_DOMAIN_ID", "0"))
+    rclpy.init(context=context, args=args, domain_id=(run_domain + 50) % 101 + 1)
     try:
         node = PlannerNode(
             context=context,
