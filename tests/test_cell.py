@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import re
 import signal
+import subprocess
+import sys
 
+import numpy as np
 import pytest
-from conftest import wait_for
+from conftest import REPO_ROOT, dds_env, require_module, wait_for
 
 
 @pytest.fixture(scope="module")
@@ -20,18 +23,32 @@ def cache_dir(tmp_path_factory):
     return tmp_path_factory.mktemp("cache")
 
 
-def test_probe_cell_runs_records_and_reviews(python_process, ros_import, tmp_path, cache_dir):
-    ros_import("visualization_msgs.msg")
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory, cache_dir):
+    """One run of the demo command, as a user starts it: ``(output dir, its output)``."""
+    require_module("visualization_msgs.msg")
+    out = tmp_path_factory.mktemp("demo") / "demo"
+    log = out.parent / "probe-cell.log"
+    with log.open("wb") as fh:
+        rc = subprocess.call(
+            [sys.executable, "-m", "probe_cell.cell", "--output", str(out), "--time-scale", "40"],
+            env=dds_env({"PROBE_PLANNER_CACHE": str(cache_dir)}),
+            cwd=REPO_ROOT,
+            stdin=subprocess.DEVNULL,
+            stdout=fh,
+            stderr=subprocess.STDOUT,
+            timeout=300,
+        )
+    text = log.read_text(errors="replace")
+    assert rc == 0, text[-4000:]
+    return out, text
+
+
+def test_probe_cell_runs_records_and_reviews(demo):
     from probe_cell.mcap_io import iter_decoded_messages, read_metadata
     from probe_cell.recorder import CELL_TOPICS
 
-    out = tmp_path / "demo"
-    child = python_process(
-        ["-m", "probe_cell.cell", "--output", str(out), "--time-scale", "40"],
-        env={"PROBE_PLANNER_CACHE": str(cache_dir)},
-    )
-    assert child.popen.wait(timeout=300) == 0, child.output()[-4000:]
-    text = child.output()
+    out, text = demo
     assert "terminate called" not in text
     assert re.search(r"execution succeeded: plan '\w+' finished", text), text[-3000:]
     for path in ("run.mcap", "review/index.html", "review/timeline.png", "review/animation.gif"):
@@ -84,3 +101,75 @@ def test_probe_cell_stopped_by_a_signal_cancels_and_leaves_a_complete_recording(
     ]  # fmt: skip
     assert statuses[-1].state == 3 and "cancelled" in statuses[-1].message
     assert (out / "review" / "index.html").stat().st_size > 0
+
+
+def _pose(marker) -> tuple[float, ...]:
+    p, q = marker.pose.position, marker.pose.orientation
+    return (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+
+
+def _scenes_by_stamp(data: bytes) -> dict[int, object]:
+    from probe_cell.mcap_io import iter_decoded_messages
+
+    out = {}
+    for _, msg in iter_decoded_messages(data, topics=["/scene"]):
+        stamp = msg.markers[0].header.stamp
+        out[stamp.sec * 10**9 + stamp.nanosec] = msg
+    return out
+
+
+def test_probe_scene_adds_the_same_scenes_to_a_recording_offline(demo, tmp_path):
+    from probe_cell.mcap_io import iter_raw_messages, read_attachments, read_metadata
+    from probe_cell.scene_node import main
+
+    out, _ = demo
+    source = (out / "run.mcap").read_bytes()
+    target = tmp_path / "again.mcap"
+    assert main(["--recording", str(out / "run.mcap"), "--output", str(target)]) == 0
+    assert not target.with_name("again.mcap.part").exists()
+    data = target.read_bytes()
+    # Everything else copied as it was (the input's /scene is redrawn, not copied).
+    key = lambda m: (m.topic, m.log_time_ns, m.data)  # noqa: E731
+    before = [key(m) for m in iter_raw_messages(source) if m.topic != "/scene"]
+    after = [key(m) for m in iter_raw_messages(data) if m.topic != "/scene"]
+    assert sorted(after) == sorted(before)
+    assert read_metadata(data) == read_metadata(source)
+    assert read_attachments(data) == read_attachments(source)
+    # The scenes drawn offline are those drawn live, tick for tick.
+    live, offline = _scenes_by_stamp(source), _scenes_by_stamp(data)
+    common = sorted(set(live) & set(offline))
+    assert len(common) >= 0.8 * len(live) and len(offline) > 0
+    for stamp in common:
+        a = {(m.ns, m.id): m for m in live[stamp].markers}
+        b = {(m.ns, m.id): m for m in offline[stamp].markers}
+        assert a.keys() == b.keys()
+        for k in a:
+            pa = np.array([(p.x, p.y, p.z) for p in a[k].points])
+            pb = np.array([(p.x, p.y, p.z) for p in b[k].points])
+            assert np.array_equal(pa, pb), (stamp, k)
+            assert _pose(a[k]) == _pose(b[k]), (stamp, k)
+            assert (a[k].text, a[k].action, a[k].color.a) == (b[k].text, b[k].action, b[k].color.a)
+
+
+def test_probe_scene_offline_refuses_bad_input(demo, tmp_path, capsys):
+    from probe_cell.mcap_io import CdrMcapWriter
+    from probe_cell.scene_node import main
+
+    out, _ = demo
+    run = out / "run.mcap"
+    with pytest.raises(SystemExit) as exc:
+        main(["--recording", str(run), "--output", str(run)])
+    assert exc.value.code == 2 and "--output must differ" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--recording", str(run), "--output", str(tmp_path / "x.mcap"), "--rate", "0"])
+    assert "rate must be positive" in capsys.readouterr().err
+    # A recording without tip poses: a clear error, and no output file left behind.
+    empty = tmp_path / "empty.mcap"
+    with empty.open("wb") as fh, CdrMcapWriter(fh) as writer:
+        writer.add_channel("/chatter", "std_msgs/msg/String")
+    target = tmp_path / "never.mcap"
+    assert main(["--recording", str(empty), "--output", str(target)]) == 2
+    assert "no geometry_msgs/msg/PoseArray on /tip_poses" in capsys.readouterr().err
+    assert not target.exists() and not target.with_name("never.mcap.part").exists()
+    assert main(["--recording", str(tmp_path / "missing.mcap"), "--output", str(target)]) == 2
+    assert "missing.mcap" in capsys.readouterr().err
