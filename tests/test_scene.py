@@ -420,3 +420,53 @@ def test_probe_scene_refuses_bad_parameters(python_process, ros_import, paramete
     child = python_process(["-m", "probe_cell.scene_node", "--ros-args", "-p", parameter])
     assert child.popen.wait(timeout=60) == 2, child.output()
     assert f"probe-scene: {message}" in child.output()
+
+
+def test_scene_node_survives_malformed_input(ros_context, ros_import):
+    ros_import("probe_msgs.msg")
+    ros_import("visualization_msgs.msg")
+    from geometry_msgs.msg import Pose, PoseArray
+    from probe_msgs.msg import ExecutionStatus, ManipulationPlan
+    from visualization_msgs.msg import MarkerArray
+
+    from probe_cell.scene_node import SceneNode
+
+    namespace = f"/scene_bad_{uuid.uuid4().hex[:6]}"
+    scene = SceneNode(context=ros_context.context, namespace=namespace)
+    ros_context.nodes.append(scene)
+    ros_context.executor.add_node(scene)
+    client = ros_context.create_node("scene_bad_client", namespace=namespace)
+    got: list = []
+    client.create_subscription(MarkerArray, "scene", got.append, 10)
+    pubs = {
+        "tips": client.create_publisher(PoseArray, "tip_poses", 10),
+        "status": client.create_publisher(ExecutionStatus, "execution_status", 10),
+        "plan": client.create_publisher(ManipulationPlan, "execute", 10),
+    }
+    ros_context.wait_for(
+        lambda: (
+            all(p.get_subscription_count() > 0 for p in pubs.values())
+            and scene.count_subscribers("scene") > 0
+        ),
+        10.0,
+        "discovery",
+    )
+    pubs["plan"].publish(ManipulationPlan(plan_id="broken", plan_json="{not json"))
+
+    def tick(sec: int, n_poses: int) -> None:
+        tips = PoseArray(poses=[Pose() for _ in range(n_poses)])
+        status = ExecutionStatus(state=ExecutionStatus.STATE_EXECUTING, plan_id="broken")
+        for msg in (tips, status):
+            msg.header.stamp.sec = sec
+            msg.header.frame_id = "world"
+        pubs["tips"].publish(tips)
+        pubs["status"].publish(status)
+
+    tick(10, 3)  # three poses: ignored (warned), no scene
+    tick(20, 4)
+    ros_context.wait_for(lambda: len(got) >= 1, 10.0, "a scene after the bad input")
+    assert len(got) == 1 and got[0].markers[0].header.stamp.sec == 20
+    by = {(m.ns, m.id): m for m in got[0].markers}
+    # The unreadable plan is not drawn: no cones, no object, the caption says so.
+    assert ("probes", 1) not in by and by["object", 0].action == by["object", 0].DELETE
+    assert by["caption", 0].text == "executing"

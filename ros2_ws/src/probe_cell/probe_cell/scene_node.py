@@ -285,7 +285,11 @@ class SceneNode(Node):
             max_mesh_bytes=int(values["max_mesh_bytes"]),
             max_mesh_faces=int(values["max_mesh_faces"]),
         )
-        self.builder = SceneBuilder(self.settings, warn=self.get_logger().warning)
+        # Throttled: a publisher of malformed tip poses would otherwise log at its rate.
+        logger = self.get_logger()
+        self.builder = SceneBuilder(
+            self.settings, warn=lambda line: logger.warning(line, throttle_duration_sec=1.0)
+        )
         self.published = 0
 
         self._pub = self.create_publisher(MarkerArray, "scene", QOS_DEPTH)
