@@ -220,3 +220,54 @@ def test_eligibility_matches_a_per_grasp_loop(planner):
                     cones_intersect(d, cell.axes_world[ka], cell.axes_world[kb], ha[ka], ha[kb])
                 )
         assert (row in got) == ok, (row, c)
+
+
+@pytest.fixture(scope="module")
+def ico_planner(cache_dir):
+    # Icosampling at N = 3: starts and goals outside the sampled ball are joined to their
+    # nearest samples, where the 12 nearest are sometimes all in a small component.
+    return Planner(
+        load_bundled("cam"),
+        default_probe_set(),
+        PlannerParams(sampling="ico", generations=3),
+        cache_dir=cache_dir,
+    )
+
+
+def _seeded_pairs(seed: int, n: int):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        qs = Rotation.random(random_state=int(rng.integers(1e9))).as_quat()
+        qg = Rotation.random(random_state=int(rng.integers(1e9))).as_quat()
+        yield PlanRequest(tuple(qs), tuple(qg))
+
+
+def test_no_path_is_retried_with_a_wider_join_and_optimal_there(ico_planner, plan_checker):
+    narrow = Planner.__new__(Planner)  # the same planner without the retry
+    narrow.__dict__.update(ico_planner.__dict__)
+    narrow.connect_k_retry = 0
+    rescued = 0
+    for request in _seeded_pairs(5, 30):
+        try:
+            narrow.plan(request)
+            first_failed = False
+        except NoPathError:
+            first_failed = True
+        try:
+            plan = ico_planner.plan(request)
+        except NoPathError as exc:
+            assert first_failed  # the retry never loses a plan
+            if "no grasp is eligible at the start" not in str(exc):
+                assert "joined to their 12 and then 40 nearest" in str(exc)
+            continue
+        if not first_failed:
+            assert plan.stats["connect_k"] == 12  # found plans are the same as before
+            continue
+        rescued += 1
+        assert plan.stats["connect_k"] == 40
+        plan_checker(json.loads(plan_to_json(plan)))
+        # Optimal on the wider query graph (plain Dijkstra on the same explicit graph).
+        query = ico_planner.build_query(request, connect_k=40)
+        best, _ = dijkstra_reference(query.graph)
+        assert plan.stats["search_cost"] == pytest.approx(best, abs=1e-9)
+    assert rescued >= 1, "no pair needed the wider join: the test shows nothing"

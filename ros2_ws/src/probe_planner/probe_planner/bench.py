@@ -490,8 +490,12 @@ def run_queries(
         status, message = "OK", ""
         c_rot = c_gait = c_tot = nan
         n_gaits = -1
+        # The solvers are compared on the query graph the plan came from: the planner's
+        # wider retry join when the first search found no path.
+        connect_k = max(planner.connect_k, planner.connect_k_retry)
         try:
             plan = planner.plan(req)
+            connect_k = int(plan.stats["connect_k"])
             c_rot, c_gait, c_tot, n_gaits = (
                 plan.cost_rotation,
                 plan.cost_gait,
@@ -508,7 +512,7 @@ def run_queries(
         problems = []
         t0 = time.perf_counter()
         try:
-            query = planner.build_query(req, reuse_buffers=True).graph
+            query = planner.build_query(req, reuse_buffers=True, connect_k=connect_k).graph
         except NoPathError:
             query = None  # no start layer or no eligible grasp: the plan said NO_PATH too
         qb_s = time.perf_counter() - t0

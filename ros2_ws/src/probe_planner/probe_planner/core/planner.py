@@ -111,6 +111,12 @@ class Planner:
         Receives progress lines during long work.
     connect_k : int
         Number of nearest sampled orientations the start and the goal are joined to.
+    connect_k_retry : int
+        When the search finds no path, it is run once more with the start and the goal
+        joined to this many nearest samples (0 or ≤ ``connect_k``: no retry). A start or
+        goal outside the sampled ball can have its 12 nearest samples all in a small
+        component; the wider join finds the paths through the rest (docs/planning.md).
+        Found plans are unchanged: the retry only runs where the first search failed.
     """
 
     def __init__(
@@ -122,12 +128,14 @@ class Planner:
         cache_dir: Path | None = None,
         progress: Progress = no_progress,
         connect_k: int = 12,
+        connect_k_retry: int = 40,
         contacts: ContactSet | None = None,
     ) -> None:
         self.obj = obj
         self.probes = probes
         self.params = params or PlannerParams()
         self.connect_k = int(connect_k)
+        self.connect_k_retry = int(connect_k_retry)
         t0 = time.perf_counter()
         if contacts is None:
             # The contact sampler's seed is a parameter, so the cached graph is reproducible.
@@ -250,11 +258,18 @@ class Planner:
         )
         return adjacency, esrc
 
-    def build_query(self, request: PlanRequest, *, reuse_buffers: bool = False) -> _Query:
+    def build_query(
+        self,
+        request: PlanRequest,
+        *,
+        reuse_buffers: bool = False,
+        connect_k: int | None = None,
+    ) -> _Query:
         """The explicit query graph of a request (exposed for tests and benchmarks).
 
         With ``reuse_buffers`` the returned graph shares buffers with the planner and is
-        valid only until the next query (what :meth:`plan` uses).
+        valid only until the next query (what :meth:`plan` uses). ``connect_k`` overrides
+        the number of nearest samples the start and the goal are joined to.
         """
         cell, cat, g = self.cell, self.catalogue, self.graph
         q_s = np.asarray(request.start_orientation)
@@ -289,7 +304,7 @@ class Planner:
         cost_parts = [np.full(len(gs_src), self.params.gait_cost)]
 
         # Start layer → nearest sampled orientations.
-        k = min(self.connect_k, M)
+        k = min(self.connect_k if connect_k is None else int(connect_k), M)
         near_s, _ = _nearest(self.oset.quaternions, q_s, k)
         axes, angles = self._rotations_between(
             np.broadcast_to(R_s, (k, 3, 3)), self.oset.matrices[near_s]
@@ -400,11 +415,36 @@ class Planner:
         with self._lock:  # the query buffers and the search workspace are shared
             return self._plan(request)
 
-    def _plan(self, request: PlanRequest) -> Plan:
-        t0 = time.perf_counter()
+    def _search(self, request: PlanRequest, t0: float):
+        """Build the query graph and search it; on NO_PATH once more with the wider join."""
         query = self.build_query(request, reuse_buffers=True)
         t_query = time.perf_counter() - t0
-        result = astar(query.graph, time_limit=request.time_limit, workspace=self._workspace)
+        try:
+            result = astar(query.graph, time_limit=request.time_limit, workspace=self._workspace)
+            return query, result, t_query, self.connect_k
+        except NoPathError as first:
+            k = self.connect_k_retry
+            if k <= self.connect_k:
+                raise
+            left = None
+            if request.time_limit is not None:
+                left = request.time_limit - (time.perf_counter() - t0)
+                if left <= 0:
+                    raise
+            query = self.build_query(request, reuse_buffers=True, connect_k=k)
+            t_query = time.perf_counter() - t0
+            try:
+                result = astar(query.graph, time_limit=left, workspace=self._workspace)
+            except NoPathError as again:
+                raise NoPathError(
+                    f"{again} (start and goal joined to their {self.connect_k} and then "
+                    f"{k} nearest sampled orientations)"
+                ) from first
+            return query, result, t_query, k
+
+    def _plan(self, request: PlanRequest) -> Plan:
+        t0 = time.perf_counter()
+        query, result, t_query, connect_k = self._search(request, t0)
         path = result.path[1:] if result.path[0] == query.super_source else result.path
         steps = self._steps(request, query, path)
         grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[query.node_grasp[path[0]]]))
@@ -414,6 +454,7 @@ class Planner:
             "search_time_s": result.time_s,
             "nodes_expanded": result.nodes_expanded,
             "search_passes": result.passes,
+            "connect_k": connect_k,
             "search_cost": result.cost,
             "graph": self.graph.stats.to_dict(),
         }
