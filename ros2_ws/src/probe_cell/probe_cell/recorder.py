@@ -45,6 +45,7 @@ from probe_cell.mcap_io import (
 from probe_cell.schemas import header_stamp_ns, normalize_type_name, schema_name
 from probe_planner.core.errors import PlannerError
 from probe_planner.dds import apply_dds_defaults
+from probe_planner.entrypoints import split_ros_args
 
 __all__ = [
     "CELL_TOPICS",
@@ -422,10 +423,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["recover"]:
         return recover_main(argv[1:])
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(argv)
     args = _build_parser().parse_args(argv)
     topics = _parse_topics(args.topics)
     meta = _parse_metadata(args.metadata)

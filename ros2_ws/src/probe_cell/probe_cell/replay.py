@@ -24,6 +24,7 @@ from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import RecordedMessage, Source, iter_raw_messages
 from probe_cell.recorder import message_class, recording_qos
 from probe_planner.dds import apply_dds_defaults
+from probe_planner.entrypoints import split_ros_args
 
 __all__ = ["ReplayReport", "Replayer", "main"]
 
@@ -232,10 +233,7 @@ class Replayer:
 def main(argv: Sequence[str] | None = None) -> int:
     """``probe-replay FILE.mcap [--rate R] [--loop] [--topics ...]``."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(argv)
     parser = argparse.ArgumentParser(
         prog="probe-replay",
         description="Re-publish an MCAP recording with its original timing.",

@@ -41,11 +41,9 @@ from pathlib import Path
 from typing import IO
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import MarkerArray
@@ -73,7 +71,7 @@ from probe_driver_sim.conversions import MAX_PLAN_BYTES
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES
 from probe_planner.core.objects import resolve_object
-from probe_planner.dds import apply_dds_defaults
+from probe_planner.entrypoints import spin_node, split_ros_args
 
 __all__ = [
     "SceneBuilder",
@@ -442,29 +440,10 @@ def main(args: list[str] | None = None) -> int:
     [--cone-length UM] [--objects-dir DIR]``: add ``/scene`` to a recording instead (no
     ROS graph).
     """
-    argv = list(sys.argv[1:] if args is None else args)
-    ros_args: list[str] = []
-    if "--ros-args" in argv:
-        i = argv.index("--ros-args")
-        argv, ros_args = argv[:i], argv[i:]
+    argv, ros_args = split_ros_args(sys.argv[1:] if args is None else args)
     if argv:
         return _offline(argv)
-    apply_dds_defaults()  # discovery stays on this host unless configured
-    rclpy.init(args=["probe-scene", *ros_args])
-    node = None
-    try:
-        node = SceneNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ValueError as exc:
-        print(f"probe-scene: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node("probe-scene", SceneNode, ["probe-scene", *ros_args], config_errors=ValueError)
 
 
 def _offline(argv: list[str]) -> int:

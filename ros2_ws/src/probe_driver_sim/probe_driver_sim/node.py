@@ -30,11 +30,9 @@ import os
 import sys
 from pathlib import Path
 
-import rclpy
 from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -60,7 +58,7 @@ from probe_driver_sim.driver import (
 )
 from probe_driver_sim.errors import DriverConfigError, PlanRejectedError
 from probe_driver_sim.motion import home_tips_world, probe_quaternion_from_axis
-from probe_planner.dds import apply_dds_defaults
+from probe_planner.entrypoints import spin_node
 
 QOS_DEPTH = 10
 
@@ -243,22 +241,7 @@ class DriverSimNode(Node):
 
 def main(args=None) -> int:
     """Console script ``probe-driver-sim`` (ROS arguments: ``--ros-args -p time_scale:=20``)."""
-    apply_dds_defaults()  # discovery stays on this host unless configured
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DriverSimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except DriverConfigError as exc:
-        print(f"probe-driver-sim: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node("probe-driver-sim", DriverSimNode, args, config_errors=DriverConfigError)
 
 
 if __name__ == "__main__":

@@ -34,12 +34,11 @@ from collections import OrderedDict
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import rclpy
 from probe_msgs.msg import ManipulationPlan
 from probe_msgs.srv import Plan as PlanSrv
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -60,7 +59,7 @@ from probe_planner.core.objects import resolve_object
 from probe_planner.core.params import SAMPLINGS, PlannerParams
 from probe_planner.core.planner import Planner
 from probe_planner.core.probes import ProbeSet, default_probe_set, load_probe_set
-from probe_planner.dds import apply_dds_defaults
+from probe_planner.entrypoints import spin_node
 
 #: Queue depth of the ``/execute`` publisher.
 EXECUTE_DEPTH = 10
@@ -415,22 +414,14 @@ def main(args=None) -> int:
             f"{_USAGE}\nprobe-planner: unrecognised arguments: {' '.join(extra)}", file=sys.stderr
         )
         return 2
-    apply_dds_defaults()  # discovery stays on this host unless configured
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = PlannerNode()
-        rclpy.spin(node, executor=MultiThreadedExecutor(num_threads=2))
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except PlannerError as exc:
-        print(f"probe-planner: [{exc.code}] {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_node(
+        "probe-planner",
+        PlannerNode,
+        argv,
+        config_errors=PlannerError,
+        describe=lambda exc: f"[{exc.code}] {exc}",
+        make_executor=lambda: MultiThreadedExecutor(num_threads=2),
+    )
 
 
 if __name__ == "__main__":
