@@ -273,6 +273,28 @@ def python_process(tmp_path: Path) -> Iterator[Callable[..., ChildProcess]]:
 
 
 # --------------------------------------------------------------------------------------
+# The driver's default stages and home tips (pure)
+
+
+@pytest.fixture(scope="module")
+def stages():
+    """The driver's four stages from the shipped probe layout."""
+    from probe_driver_sim.config import load_stages
+
+    return load_stages()
+
+
+@pytest.fixture(scope="module")
+def home(stages):
+    """The driver's home tips, shape (4, 3), world [µm], from the shipped settings."""
+    from probe_driver_sim.config import load_driver_settings
+    from probe_driver_sim.motion import home_tips_world
+
+    settings = load_driver_settings()
+    return home_tips_world(stages, settings.home_center, settings.home_distance)
+
+
+# --------------------------------------------------------------------------------------
 # The simulated driver in-process, with a client that records what it publishes
 
 

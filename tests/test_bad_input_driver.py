@@ -22,8 +22,6 @@ import numpy as np
 import pytest
 from conftest import require_module
 
-from probe_driver_sim.config import load_driver_settings, load_stages
-from probe_driver_sim.motion import home_tips_world
 from probe_driver_sim.synthetic import default_synthetic_plan, synthetic_plan
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
@@ -37,17 +35,6 @@ PLAN_ID = "bad"
 
 def _um(point) -> np.ndarray:
     return np.array([point.x, point.y, point.z]) * 1e6
-
-
-@pytest.fixture(scope="module")
-def stages():
-    return load_stages()
-
-
-@pytest.fixture(scope="module")
-def home(stages):
-    settings = load_driver_settings()
-    return home_tips_world(stages, settings.home_center, settings.home_distance)
 
 
 @pytest.fixture

@@ -17,23 +17,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from probe_driver_sim.config import load_driver_settings, load_stages
-from probe_driver_sim.motion import DriverState, RotateSegment, build_trajectory, home_tips_world
+from probe_driver_sim.motion import DriverState, RotateSegment, build_trajectory
 
 APEX_EXCLUSION_UM = 1.0  # surface points this close to a holding probe's apex are its contact
 DEPTH_TOL_UM = 1e-3
 SAMPLES_PER_SEGMENT = 40
-
-
-@pytest.fixture(scope="module")
-def stages():
-    return load_stages()
-
-
-@pytest.fixture(scope="module")
-def home(stages):
-    settings = load_driver_settings()
-    return home_tips_world(stages, settings.home_center, settings.home_distance)
 
 
 def _penetrations(traj, surface_object_um, stages, half_angle, length_um):

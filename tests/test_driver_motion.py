@@ -45,17 +45,6 @@ PERIOD = 0.01
 
 
 @pytest.fixture(scope="module")
-def stages():
-    return load_stages()
-
-
-@pytest.fixture(scope="module")
-def home(stages):
-    settings = load_driver_settings()
-    return home_tips_world(stages, settings.home_center, settings.home_distance)
-
-
-@pytest.fixture(scope="module")
 def plan(stages):
     return default_synthetic_plan(stages)
 

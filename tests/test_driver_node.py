@@ -16,8 +16,6 @@ import pytest
 from conftest import wait_for
 from scipy.spatial.transform import Rotation
 
-from probe_driver_sim.config import load_driver_settings, load_stages
-from probe_driver_sim.motion import home_tips_world
 from probe_driver_sim.synthetic import cube_contacts, default_synthetic_plan, synthetic_plan
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
@@ -38,17 +36,6 @@ def _um(point) -> np.ndarray:
 @pytest.fixture
 def cell(driver_cell):
     return driver_cell(TIME_SCALE, RATE)
-
-
-@pytest.fixture(scope="module")
-def stages():
-    return load_stages()
-
-
-@pytest.fixture(scope="module")
-def home(stages):
-    settings = load_driver_settings()
-    return home_tips_world(stages, settings.home_center, settings.home_distance)
 
 
 def _send(cell, plan):

@@ -46,22 +46,6 @@ def _um(point) -> np.ndarray:
     return np.array([point.x, point.y, point.z]) * 1e6
 
 
-@pytest.fixture(scope="module")
-def stages():
-    from probe_driver_sim.config import load_stages
-
-    return load_stages()
-
-
-@pytest.fixture(scope="module")
-def home(stages):
-    from probe_driver_sim.config import load_driver_settings
-    from probe_driver_sim.motion import home_tips_world
-
-    settings = load_driver_settings()
-    return home_tips_world(stages, settings.home_center, settings.home_distance)
-
-
 # -- the driver's state file (pure) ----------------------------------------------------------
 
 
