@@ -143,6 +143,14 @@ class SearchWorkspace:
         return self._a[:n], self._b[:n]
 
 
+def _check_endpoints(query: QueryGraph) -> None:
+    """NO_PATH before any search when the query has no source or no target."""
+    if len(query.sources) == 0:
+        raise NoPathError("no eligible grasp at the start orientation")
+    if len(query.targets) == 0:
+        raise NoPathError("no sampled orientation near the goal can be rotated into it")
+
+
 def reduced_costs(
     adjacency: sp.csr_matrix,
     edge_src: np.ndarray,
@@ -177,10 +185,7 @@ def astar_csgraph(
         ``time_limit`` [s] elapsed between two passes.
     """
     t0 = time.perf_counter()
-    if len(query.sources) == 0:
-        raise NoPathError("no eligible grasp at the start orientation")
-    if len(query.targets) == 0:
-        raise NoPathError("no sampled orientation near the goal can be rotated into it")
+    _check_endpoints(query)
     a = query.adjacency
     h = query.h
     if np.ptp(h[query.sources]) > 1e-12:
@@ -321,10 +326,7 @@ def astar(
     if numba is None:  # pragma: no cover
         return astar_csgraph(query, time_limit, workspace)
     t0 = time.perf_counter()
-    if len(query.sources) == 0:
-        raise NoPathError("no eligible grasp at the start orientation")
-    if len(query.targets) == 0:
-        raise NoPathError("no sampled orientation near the goal can be rotated into it")
+    _check_endpoints(query)
     a = query.adjacency
     g, pred, closed, terminal = (workspace or SearchWorkspace()).node_state(a.shape[0])
     # Several targets may be one node (reached from two orientations): keep the cheapest.
