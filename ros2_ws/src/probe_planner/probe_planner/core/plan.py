@@ -22,6 +22,20 @@ from probe_planner.core.params import PlannerParams
 
 FORMAT = "probe-plan/1"
 N_PROBES = 4
+#: The parameters a probe-plan/1 document names at the top of ``params`` (design §4); the
+#: complete set follows under ``params.all``. A document without ``all`` is read from these.
+DOCUMENT_PARAMS = (
+    "half_angle",
+    "margin",
+    "mu",
+    "f_max",
+    "f_pulloff",
+    "gait_cost",
+    "adhesion",
+    "sampling",
+    "generations",
+    "theta_samp",
+)
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
@@ -343,16 +357,7 @@ def plan_to_dict(plan: Plan) -> dict:
             "center": list(plan.center_mesh),
         },
         "params": {
-            "half_angle": p.half_angle,
-            "margin": p.margin,
-            "mu": p.mu,
-            "f_max": p.f_max,
-            "f_pulloff": p.f_pulloff,
-            "gait_cost": p.gait_cost,
-            "adhesion": p.adhesion,
-            "sampling": p.sampling,
-            "generations": p.generations,
-            "theta_samp": p.theta_samp,
+            **{name: getattr(p, name) for name in DOCUMENT_PARAMS},
             "all": p.to_dict(),
         },
         "probes": [
@@ -449,25 +454,7 @@ def plan_from_dict(doc: dict) -> Plan:
         params = (
             PlannerParams.from_dict(params_doc["all"])
             if "all" in params_doc
-            else (
-                PlannerParams(
-                    **{
-                        k: params_doc[k]
-                        for k in (
-                            "half_angle",
-                            "margin",
-                            "mu",
-                            "f_max",
-                            "f_pulloff",
-                            "gait_cost",
-                            "adhesion",
-                            "sampling",
-                            "generations",
-                            "theta_samp",
-                        )
-                    }
-                )
-            )
+            else (PlannerParams(**{k: params_doc[k] for k in DOCUMENT_PARAMS}))
         )
         probes = sorted(doc["probes"], key=lambda p: p["id"])
         contacts = sorted(doc["contacts"], key=lambda c: c["id"])
