@@ -95,14 +95,15 @@ _STATE_NAMES = {
     ExecutionStatus.STATE_FAILED: "failed",
 }
 
-_PARAMETERS = {
-    "rate": (10.0, "most scenes per second, by the tip poses' stamps [Hz]"),
-    "scale": (1.0, "magnification of the drawn scene (1 = true size in metres)"),
-    "cone_length": (0.0, "drawn cone height [µm] (0 = the probes' modelled length)"),
-    "cone_segments": (16, "facets around each cone"),
-    "objects_dir": ("", "directory of user mesh files ('' = bundled objects only)"),
-    "max_mesh_bytes": (DEFAULT_MAX_BYTES, "largest accepted mesh file [bytes]"),
-    "max_mesh_faces": (DEFAULT_MAX_FACES, "largest accepted number of mesh triangles"),
+#: The node's ROS parameters (one per :class:`SceneSettings` field, defaults from it).
+_DESCRIPTIONS = {
+    "rate": "most scenes per second, by the tip poses' stamps [Hz]",
+    "scale": "magnification of the drawn scene (1 = true size in metres)",
+    "cone_length": "drawn cone height [µm] (0 = the probes' modelled length)",
+    "cone_segments": "facets around each cone",
+    "objects_dir": "directory of user mesh files ('' = bundled objects only)",
+    "max_mesh_bytes": "largest accepted mesh file [bytes]",
+    "max_mesh_faces": "largest accepted number of mesh triangles",
 }
 
 
@@ -270,19 +271,17 @@ class SceneNode(Node):
 
     def __init__(self, node_name: str = "probe_scene", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
+        defaults = SceneSettings()
         values = {
-            name: self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
-            for name, (default, text) in _PARAMETERS.items()
+            name: self.declare_parameter(
+                name,
+                "" if getattr(defaults, name) is None else getattr(defaults, name),
+                ParameterDescriptor(description=text),
+            ).value
+            for name, text in _DESCRIPTIONS.items()
         }
-        self.settings = SceneSettings(
-            rate=float(values["rate"]),
-            scale=float(values["scale"]),
-            cone_length=float(values["cone_length"]),
-            cone_segments=int(values["cone_segments"]),
-            objects_dir=values["objects_dir"] or None,
-            max_mesh_bytes=int(values["max_mesh_bytes"]),
-            max_mesh_faces=int(values["max_mesh_faces"]),
-        )
+        values["objects_dir"] = values["objects_dir"] or None  # ROS has no None: '' means none
+        self.settings = SceneSettings(**values)
         # Throttled: a publisher of malformed tip poses would otherwise log at its rate.
         logger = self.get_logger()
         self.builder = SceneBuilder(
@@ -458,7 +457,10 @@ def _offline(argv: list[str]) -> int:
     parser.add_argument("--rate", type=float, default=defaults.rate, help="scenes per second")
     parser.add_argument("--scale", type=float, default=defaults.scale, help="magnification")
     parser.add_argument(
-        "--cone-length", type=float, default=0.0, help="drawn cone height [µm] (0: modelled)"
+        "--cone-length",
+        type=float,
+        default=defaults.cone_length,
+        help="drawn cone height [µm] (0: modelled)",
     )
     parser.add_argument("--objects-dir", help="directory of user meshes (default: bundled)")
     parsed = parser.parse_args(argv)
