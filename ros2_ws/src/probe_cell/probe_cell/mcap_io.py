@@ -61,6 +61,7 @@ __all__ = [
     "iter_raw_messages",
     "read_attachments",
     "read_metadata",
+    "read_topic_types",
     "recover",
     "recover_main",
     "run_metadata",
@@ -472,6 +473,25 @@ def _iter_records(
                 f"recording is unreadable ({type(exc).__name__}: {exc}); if the recorder was "
                 "killed, repair it with: probe-mcap-recover BROKEN.mcap FIXED.mcap"
             ) from exc
+    finally:
+        if close:
+            stream.close()
+
+
+def read_topic_types(source: Source) -> dict[str, str]:
+    """``{topic: "pkg/msg/Name"}`` of every channel, from the file's summary (no message is
+    read)."""
+    stream, close = _open(source)
+    try:
+        summary = make_reader(stream).get_summary()
+        if summary is None:
+            raise RecordingError("the recording has no summary; repair it with probe-mcap-recover")
+        return {
+            c.topic: summary.schemas[c.schema_id].name if c.schema_id in summary.schemas else ""
+            for c in summary.channels.values()
+        }
+    except (McapError, struct.error, EOFError) as exc:
+        raise RecordingError(f"cannot read the summary: {type(exc).__name__}: {exc}") from exc
     finally:
         if close:
             stream.close()

@@ -57,6 +57,7 @@ from probe_cell.mcap_io import (
     iter_raw_messages,
     read_attachments,
     read_metadata,
+    read_topic_types,
 )
 from probe_cell.recorder import PLAN_TYPE
 from probe_cell.scene import (
@@ -379,11 +380,15 @@ def add_scene(
         source = source.read()
     # Plans are decoded with the recording's own schema: a recording made before a field
     # was added to ManipulationPlan still gives its plan_id, object_name and plan_json.
-    plans = {
-        (m.topic, m.log_time_ns, m.sequence): msg
-        for m, msg in iter_decoded_messages(source)
-        if m.schema_name == PLAN_TYPE
-    }
+    plan_topics = [t for t, name in read_topic_types(source).items() if name == PLAN_TYPE]
+    plans = (
+        {
+            (m.topic, m.log_time_ns, m.sequence): msg
+            for m, msg in iter_decoded_messages(source, topics=plan_topics)
+        }
+        if plan_topics
+        else {}
+    )
     copied = scenes = tips = 0
     with CdrMcapWriter(output) as writer:
         for name, record in read_metadata(source):
