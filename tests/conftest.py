@@ -151,6 +151,28 @@ class RosTestContext:
         """
         wait_for(condition, timeout, executor=self.executor, message=message)
 
+    def call(self, client: Any, request: Any, *, attempts: int, timeout: float) -> Any | None:
+        """Call a service, resending after ``timeout`` [s], up to ``attempts`` times.
+
+        For idempotent services only. ``service_is_ready`` can be true before DDS has
+        matched every endpoint of the pair (after a restart the dead server's endpoints
+        even linger until their lease ends), and a request or reply sent in that window is
+        lost; resending is what a real client does too.
+
+        Returns
+        -------
+        The response, or None if no attempt got one.
+        """
+        for _attempt in range(attempts):
+            future = client.call_async(request)
+            try:
+                self.wait_for(future.done, timeout, "the service response")
+            except TimeoutError:
+                client.remove_pending_request(future)
+                continue
+            return future.result()
+        return None
+
 
 def wait_for(
     condition: Callable[[], bool],

@@ -300,15 +300,9 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
             pass
         assert "serving /plan" in planner.output(), planner.output()[-3000:]
         ros_context.wait_for(client.service_is_ready, 30, "the /plan service")
-        for _attempt in range(attempts):
-            future = client.call_async(request)
-            try:
-                ros_context.wait_for(future.done, timeout, "the /plan response")
-            except TimeoutError:
-                client.remove_pending_request(future)
-                continue
-            return future.result()
-        raise AssertionError(f"no /plan response:\n{planner.output()[-3000:]}")
+        response = ros_context.call(client, request, attempts=attempts, timeout=timeout)
+        assert response is not None, f"no /plan response:\n{planner.output()[-3000:]}"
+        return response
 
     first = python_process(args)
     res1 = ask(first, "restart_client_1", 1, 90.0)  # builds the graph

@@ -311,9 +311,9 @@ def test_plan_service_round_trips_between_processes(
     assert server.alive(), f"server exited early:\n{server.output()}"
 
     for label, request in make_requests(plan_srv).items():
-        future = client.call_async(request)
-        ros_context.wait_for(future.done, timeout=20.0, message=f"reply to {label}")
-        reply = future.result()
+        # The echo server is idempotent: resend if a request or reply was lost while DDS
+        # was still matching endpoints (seen once in CI-like runs); 4 × 5 s as before 20 s.
+        reply = ros_context.call(client, request, attempts=4, timeout=5.0)
         assert reply is not None, f"{label}: no reply; server output:\n{server.output()}"
 
         expected = to_data(build_response(request, plan_srv.Response))
