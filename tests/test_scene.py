@@ -220,6 +220,25 @@ def test_ticks_without_an_object_and_throttling():
     assert all(t is None for t in [assembler.add(995, "tips", "x")])  # incomplete
 
 
+def _drawn(assembler, messages) -> list[int]:
+    return [t.stamp_ns for m in messages if (t := assembler.add(*m)) is not None]
+
+
+def test_a_lost_or_late_tick_moves_no_other_scene():
+    # A jittery 100 Hz driver (stamps in ns units of 10, up to 3 late).
+    rng = np.random.default_rng(7)
+    stamps = [0] + [10 * i + int(j) for i, j in enumerate(rng.integers(0, 4, 199), start=1)]
+    ticks = [_tick_messages(s, with_object=False) for s in stamps]
+    reference = _drawn(TickAssembler(period_ns=100), [m for t in ticks for m in t])
+    assert reference == [stamps[10 * k] for k in range(20)]  # the first tick of each cell
+    # Tick 50 loses its status; tick 120's messages arrive after tick 121's, so tick 121
+    # completes first in cell 12 (a spacing rule would shift every later scene by a tick).
+    ticks[50] = [m for m in ticks[50] if m[1] != "status"]
+    ticks[120], ticks[121] = ticks[121], ticks[120]
+    got = _drawn(TickAssembler(period_ns=100), [m for t in ticks for m in t])
+    assert got == [stamps[51 if k == 5 else 121 if k == 12 else 10 * k] for k in range(20)]
+
+
 def test_ticks_drop_the_stale_and_restart_when_time_goes_back():
     assembler = TickAssembler(period_ns=0, keep=3, reset_ns=1000)
     assert assembler.add(10, "tips", "a") is None  # never completed
@@ -393,8 +412,9 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
             assert np.allclose(np.array([p.x, p.y, p.z]) * 1e6, position, atol=1e-6)
             assert np.allclose([q.x, q.y, q.z, q.w], quat, atol=1e-12)
         captions.add(by["caption", 0].text)
-    # At most 20 Hz by the driver's stamps (5 % slack), and something while executing.
-    assert np.all(np.diff(stamps) >= 0.95 * 0.05e9)
+    # At most one scene per 50 ms cell of the driver's stamps (20 Hz), and something while
+    # executing.
+    assert np.all(np.diff(np.array(stamps) // 50_000_000) > 0)
     assert any(f"/{n_steps} " in c for c in captions), captions
     assert scene.published == len(scenes)
     final = {(m.ns, m.id): m for m in scenes[-1].markers}

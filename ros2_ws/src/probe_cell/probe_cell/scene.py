@@ -506,13 +506,21 @@ class TickAssembler:
     an object was placed) and ``execution_status``. They arrive on separate topics in any
     order, so a scene drawn from "the latest of each" can mix two ticks. This class returns
     a tick only once its tips and status (and its object pose, after the first object pose
-    was seen) are all in, and at most one tick per ``period_ns`` of stamps (less 5 %). Incomplete
-    ticks older than a returned one are dropped, as are all but ``keep`` pending ticks.
+    was seen) are all in, and at most one tick per cell ``[k period_ns, (k+1) period_ns)``
+    of stamps: the first tick of a cell to complete. Incomplete ticks older than a returned
+    one are dropped, as are all but ``keep`` pending ticks.
+
+    Why a fixed grid of the driver's clock rather than "``period_ns`` after the last tick
+    drawn": which ticks get drawn is then a function of the stamps alone. A tick lost or
+    completed late (DDS reorders topics, a loaded machine drops a message) changes the
+    choice in its own cell only, so the live node and ``probe-scene --recording`` (which
+    sees the recorder's arrival order) draw the same ticks; with a spacing rule one late
+    tick shifted the phase of every later scene.
 
     Parameters
     ----------
     period_ns : int
-        Smallest stamp spacing between returned ticks [ns] (1e9 / rate).
+        Width of the stamp cells [ns] (1e9 / rate); 0 returns every complete tick.
     keep : int
         Pending ticks kept.
     reset_ns : int
@@ -562,8 +570,8 @@ class TickAssembler:
             return None
         for stamp in [s for s in self._pending if s <= stamp_ns]:
             del self._pending[stamp]
-        # 5 % slack: stamps jitter, and a 100 Hz driver should give 10 Hz, not 9.
-        if self._last_ns is not None and 20 * (stamp_ns - self._last_ns) < 19 * self.period_ns:
-            return None
+        if self._last_ns is not None and self.period_ns > 0:
+            if stamp_ns // self.period_ns == self._last_ns // self.period_ns:
+                return None  # this cell of the grid already has its scene
         self._last_ns = stamp_ns
         return TickInputs(stamp_ns, entry["tips"], entry["status"], entry.get("object"))

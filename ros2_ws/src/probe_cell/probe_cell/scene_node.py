@@ -12,8 +12,9 @@ scenes offline into a copy of a recording. The driver stamps the samples of one 
 tick alike; the node draws a tick once its tip poses, status and object pose (after the
 first one) are all in
 (:class:`~probe_cell.scene.TickAssembler`), so a scene never mixes two ticks, and at most
-one tick per ``1/rate`` of stamps: the scene rate follows the driver's clock (and a
-replayed recording's) rather than this node's.
+one tick per cell of a fixed ``1/rate`` grid of stamps: the scene rate follows the driver's
+clock (and a replayed recording's) rather than this node's, and live and offline scenes
+pick the same ticks whatever the order messages arrived in.
 
 Security: like the planner, the node reads object meshes only by name from its
 ``objects_dir`` (or the bundled objects), with the same size limits; it never opens the
