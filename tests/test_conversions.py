@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -27,22 +29,12 @@ from probe_msgs.srv import Plan as PlanSrv  # noqa: E402
 from probe_planner.conversions import (  # noqa: E402
     DEFAULT_RETRACT_DISTANCE,
     PlanOverrides,
-    displacement_from_msg,
-    force_from_msg,
     graph_stats_msg_from_stats,
     plan_from_plan_msg,
     plan_msg_from_plan,
     plan_srv_request_from_request,
-    point_from_msg,
-    point_msg_from_point,
-    pose_from_msg,
-    pose_msg_from_pose,
-    quat_from_msg,
-    quaternion_msg_from_quat,
     request_from_plan_srv,
     unit_quat,
-    vector3_msg_from_displacement,
-    vector3_msg_from_force,
 )
 from probe_planner.core.errors import InvalidRequestError  # noqa: E402
 from probe_planner.core.graph import GraphStats  # noqa: E402
@@ -58,6 +50,20 @@ from probe_planner.core.plan import (  # noqa: E402
     plan_to_dict,
 )
 from probe_planner.core.planner import PlanRequest  # noqa: E402
+from probe_planner.geometry_conversions import (  # noqa: E402
+    direction_from_msg,
+    displacement_from_msg,
+    force_from_msg,
+    point_from_msg,
+    point_msg_from_point,
+    pose_from_msg,
+    pose_msg_from_pose,
+    quat_from_msg,
+    quaternion_msg_from_quat,
+    vector3_msg_from_direction,
+    vector3_msg_from_displacement,
+    vector3_msg_from_force,
+)
 
 TETRA = np.array([[1, 1, 1], [-1, -1, 1], [-1, 1, -1], [1, -1, -1]], dtype=float) / math.sqrt(3)
 
@@ -141,6 +147,18 @@ def test_leaves_scale_micrometres_and_micronewtons_to_si():
     f = vector3_msg_from_force((0.5, -1.0, 0.0))  # µN
     assert (f.x, f.y) == (0.5e-6, -1e-6)
     assert force_from_msg(f) == pytest.approx((0.5, -1.0, 0.0), rel=1e-15)
+    a = vector3_msg_from_direction((0.0, 0.6, -0.8))  # unitless: not scaled
+    assert (a.y, a.z) == (0.6, -0.8) and direction_from_msg(a) == (0.0, 0.6, -0.8)
+
+
+def test_the_unit_boundary_loads_no_planner():
+    # The driver and the cell tools use the leaves; importing them must not load the core.
+    code = (
+        "import sys, probe_planner.geometry_conversions; "
+        "print(sorted(m for m in sys.modules if m.startswith('probe_planner')))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['probe_planner', 'probe_planner.geometry_conversions']"
 
 
 def test_quaternions_keep_the_xyzw_order_and_poses_carry_both():

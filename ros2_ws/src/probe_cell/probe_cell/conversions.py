@@ -29,9 +29,9 @@ from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from probe_cell.scene import PROBE_COLOURS, ProbeRole, SceneView
+from probe_planner.geometry_conversions import UM_PER_M
 
 __all__ = [
-    "M_TO_UM",
     "SCENE_NAMESPACES",
     "marker_array_from_view",
     "object_pose_um",
@@ -39,7 +39,6 @@ __all__ = [
     "tips_um",
 ]
 
-M_TO_UM = 1e6
 SCENE_NAMESPACES = ("object", "probes", "tips", "caption")
 
 #: Colour of the object (a light brass, as in the review's animation).
@@ -64,19 +63,19 @@ def tips_um(msg: PoseArray) -> np.ndarray:
         raise ValueError(f"/tip_poses holds 4 poses, this message {len(msg.poses)}")
     return (
         np.array([(p.position.x, p.position.y, p.position.z) for p in msg.poses], dtype=float)
-        * M_TO_UM
+        * UM_PER_M
     )
 
 
 def object_pose_um(msg: PoseStamped) -> tuple[np.ndarray, np.ndarray]:
     """``(position [µm], quaternion [x, y, z, w])`` of an ``/object_pose`` message."""
     p, q = msg.pose.position, msg.pose.orientation
-    return np.array([p.x, p.y, p.z]) * M_TO_UM, np.array([q.x, q.y, q.z, q.w])
+    return np.array([p.x, p.y, p.z]) * UM_PER_M, np.array([q.x, q.y, q.z, q.w])
 
 
 def points_msgs(points_um: np.ndarray, scale: float = 1.0) -> list[Point]:
     """``geometry_msgs/Point`` list of ``points_um`` (shape (n, 3), µm) in metres × scale."""
-    factor = scale / M_TO_UM
+    factor = scale / UM_PER_M
     return [Point(x=x, y=y, z=z) for x, y, z in (np.asarray(points_um) * factor).tolist()]
 
 
@@ -106,7 +105,7 @@ def marker_array_from_view(
         (the object's points do not change within a plan; building them is most of the
         cost of a message).
     """
-    factor = scale / M_TO_UM
+    factor = scale / UM_PER_M
 
     def marker(ns: str, mid: int, kind: int) -> Marker:
         m = Marker(header=header, ns=ns, id=mid, type=kind, action=Marker.ADD)

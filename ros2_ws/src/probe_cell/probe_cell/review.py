@@ -40,6 +40,7 @@ from probe_cell.mcap_io import (
     read_metadata,
 )
 from probe_cell.scene import PROBE_COLOURS, ObjectGeometry, cone_basis, object_geometry
+from probe_planner.geometry_conversions import UM_PER_M
 
 __all__ = [
     "ObjectGeometry",
@@ -55,7 +56,6 @@ __all__ = [
     "step_segments",
 ]
 
-M_TO_UM = 1e6
 STATE_EXECUTING = 1
 KIND_COLOURS = {"rotate": "#4c72b0", "gait": "#dd8452", "translate": "#55a868"}
 MESH_FACE = "#c8b27a"
@@ -206,9 +206,9 @@ def load_recording(
     return RunRecording(
         t0_ns=int(t0),
         tip_time_s=rel(tips_t)[tip_order],
-        tips_world_um=np.asarray(tips, dtype=float).reshape(-1, 4, 3)[tip_order] * M_TO_UM,
+        tips_world_um=np.asarray(tips, dtype=float).reshape(-1, 4, 3)[tip_order] * UM_PER_M,
         object_time_s=rel(obj_t)[obj_order],
-        object_position_um=obj_arr[:, :3] * M_TO_UM,
+        object_position_um=obj_arr[:, :3] * UM_PER_M,
         object_quat=obj_arr[:, 3:],
         status_time_s=rel(st_t)[st_order],
         status_state=st_arr[:, 0],

@@ -1,8 +1,9 @@
 """Messages ↔ driver core records, named ``<target>_from_<source>``.
 
-ROS messages are SI (REP 103): metres, metres per second. The core is in micrometres. Every
-length crosses here and nowhere else: ``m = µm / 1e6``, ``µm = m · 1e6``. Quaternions keep
-the ``[x, y, z, w]`` order of both ``geometry_msgs/Quaternion`` and scipy.
+ROS messages are SI (REP 103): metres, metres per second. The core is in micrometres.
+Points, vectors and quaternions cross with the planner's leaf conversions
+(:mod:`probe_planner.geometry_conversions`, one unit boundary for every node); joint
+positions and velocities are scaled here with the same ``UM_PER_M``.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import struct
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped, Quaternion, Vector3
+from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import (
     ContactPoint,
     ExecutionStatus,
@@ -25,8 +26,18 @@ from std_msgs.msg import Header
 from probe_driver_sim.driver import DriverStatus
 from probe_driver_sim.errors import PlanRejectedError
 from probe_driver_sim.motion import AXIS_NAMES, N_PROBES, DriverPlan, MotionSample, PlanStep
-
-UM_PER_M = 1e6
+from probe_planner.geometry_conversions import (
+    UM_PER_M,
+    direction_from_msg,
+    displacement_from_msg,
+    point_from_msg,
+    point_msg_from_point,
+    pose_msg_from_pose,
+    quat_from_msg,
+    quaternion_msg_from_quat,
+    vector3_msg_from_direction,
+    vector3_msg_from_displacement,
+)
 
 #: The 12 prismatic joints, in ``/joint_states`` order.
 JOINT_NAMES = tuple(f"probe{k + 1}_{axis}" for k in range(N_PROBES) for axis in AXIS_NAMES)
@@ -43,50 +54,6 @@ MAX_PLAN_STEPS = 1000
 MAX_PLAN_CONTACTS = 10_000
 #: Longest accepted ``plan_id`` [characters] (it is echoed in every status).
 MAX_PLAN_ID_LENGTH = 256
-
-
-def um_from_xyz(msg) -> np.ndarray:
-    """A Point/Vector3 in metres → ndarray (3,) [µm]."""
-    return np.array([msg.x, msg.y, msg.z], dtype=float) * UM_PER_M
-
-
-def xyz_from_msg(msg) -> np.ndarray:
-    """A Point/Vector3 (unitless, e.g. an axis) → ndarray (3,)."""
-    return np.array([msg.x, msg.y, msg.z], dtype=float)
-
-
-def point_from_um(values) -> Point:
-    """ndarray (3,) [µm] → geometry_msgs/Point [m]."""
-    x, y, z = (float(v) / UM_PER_M for v in values)
-    return Point(x=x, y=y, z=z)
-
-
-def vector3_from_um(values) -> Vector3:
-    """ndarray (3,) [µm] → geometry_msgs/Vector3 [m]."""
-    x, y, z = (float(v) / UM_PER_M for v in values)
-    return Vector3(x=x, y=y, z=z)
-
-
-def vector3_from_array(values) -> Vector3:
-    """ndarray (3,) (unitless) → geometry_msgs/Vector3."""
-    x, y, z = (float(v) for v in values)
-    return Vector3(x=x, y=y, z=z)
-
-
-def quat_from_msg(msg: Quaternion) -> np.ndarray:
-    """geometry_msgs/Quaternion → ndarray (4,) ``[x, y, z, w]``."""
-    return np.array([msg.x, msg.y, msg.z, msg.w], dtype=float)
-
-
-def quaternion_from_quat(q) -> Quaternion:
-    """ndarray (4,) ``[x, y, z, w]`` → geometry_msgs/Quaternion."""
-    x, y, z, w = (float(v) for v in q)
-    return Quaternion(x=x, y=y, z=z, w=w)
-
-
-def pose_from_um(position, orientation) -> Pose:
-    """Position [µm] and ``[x, y, z, w]`` → geometry_msgs/Pose [m]."""
-    return Pose(position=point_from_um(position), orientation=quaternion_from_quat(orientation))
 
 
 def clip_plan_id(plan_id: str) -> str:
@@ -152,15 +119,15 @@ def plan_step_from_msg(msg: ManipulationStep) -> PlanStep:
         kind=int(msg.kind),
         grasp_before=np.asarray(msg.grasp_before),
         grasp_after=np.asarray(msg.grasp_after),
-        axis_world=xyz_from_msg(msg.axis),
+        axis_world=direction_from_msg(msg.axis),
         angle=float(msg.angle),
         orientation_before=quat_from_msg(msg.orientation_before),
         orientation_after=quat_from_msg(msg.orientation_after),
-        translation_world=um_from_xyz(msg.translation),
-        position_before=um_from_xyz(msg.position_before),
-        position_after=um_from_xyz(msg.position_after),
-        tips_before=np.array([um_from_xyz(p) for p in msg.tips_before]),
-        tips_after=np.array([um_from_xyz(p) for p in msg.tips_after]),
+        translation_world=displacement_from_msg(msg.translation),
+        position_before=point_from_msg(msg.position_before),
+        position_after=point_from_msg(msg.position_after),
+        tips_before=np.array([point_from_msg(p) for p in msg.tips_before]),
+        tips_after=np.array([point_from_msg(p) for p in msg.tips_after]),
     )
 
 
@@ -179,14 +146,16 @@ def driver_plan_from_msg(msg: ManipulationPlan) -> DriverPlan:
     return DriverPlan(
         plan_id=msg.plan_id,
         probe_ids=tuple(int(p.id) for p in msg.probes),
-        probe_axes_world=np.array([xyz_from_msg(p.axis) for p in msg.probes]).reshape(-1, 3),
+        probe_axes_world=np.array([direction_from_msg(p.axis) for p in msg.probes]).reshape(-1, 3),
         contact_ids=np.array([int(c.id) for c in msg.contacts], dtype=np.int64),
-        contact_points_object=np.array([um_from_xyz(c.point) for c in msg.contacts]).reshape(-1, 3),
+        contact_points_object=np.array([point_from_msg(c.point) for c in msg.contacts]).reshape(
+            -1, 3
+        ),
         start_orientation=quat_from_msg(msg.start.orientation),
-        start_position=um_from_xyz(msg.start.position),
+        start_position=point_from_msg(msg.start.position),
         start_grasp=np.asarray(msg.start_grasp),
         goal_orientation=quat_from_msg(msg.goal.orientation),
-        goal_position=um_from_xyz(msg.goal.position),
+        goal_position=point_from_msg(msg.goal.position),
         steps=tuple(plan_step_from_msg(s) for s in msg.steps),
         object_name=msg.object_name,
         object_radius=float(msg.object_radius) * UM_PER_M,
@@ -199,15 +168,15 @@ def step_msg_from_plan_step(step: PlanStep) -> ManipulationStep:
         kind=int(step.kind),
         grasp_before=np.asarray(step.grasp_before, dtype=np.int32),
         grasp_after=np.asarray(step.grasp_after, dtype=np.int32),
-        axis=vector3_from_array(step.axis_world),
+        axis=vector3_msg_from_direction(step.axis_world),
         angle=float(step.angle),
-        orientation_before=quaternion_from_quat(step.orientation_before),
-        orientation_after=quaternion_from_quat(step.orientation_after),
-        translation=vector3_from_um(step.translation_world),
-        position_before=point_from_um(step.position_before),
-        position_after=point_from_um(step.position_after),
-        tips_before=[point_from_um(p) for p in step.tips_before],
-        tips_after=[point_from_um(p) for p in step.tips_after],
+        orientation_before=quaternion_msg_from_quat(step.orientation_before),
+        orientation_after=quaternion_msg_from_quat(step.orientation_after),
+        translation=vector3_msg_from_displacement(step.translation_world),
+        position_before=point_msg_from_point(step.position_before),
+        position_after=point_msg_from_point(step.position_after),
+        tips_before=[point_msg_from_point(p) for p in step.tips_before],
+        tips_after=[point_msg_from_point(p) for p in step.tips_after],
         cost=abs(float(step.angle)),
     )
 
@@ -226,15 +195,15 @@ def plan_msg_from_driver_plan(
         object_name=plan.object_name,
         object_radius=float(plan.object_radius) / UM_PER_M,
         probes=[
-            Probe(id=pid, axis=vector3_from_array(axis))
+            Probe(id=pid, axis=vector3_msg_from_direction(axis))
             for pid, axis in zip(plan.probe_ids, plan.probe_axes_world, strict=True)
         ],
         contacts=[
-            ContactPoint(id=int(cid), point=point_from_um(p))
+            ContactPoint(id=int(cid), point=point_msg_from_point(p))
             for cid, p in zip(plan.contact_ids, plan.contact_points_object, strict=True)
         ],
-        start=pose_from_um(plan.start_position, plan.start_orientation),
-        goal=pose_from_um(plan.goal_position, plan.goal_orientation),
+        start=pose_msg_from_pose(plan.start_position, plan.start_orientation),
+        goal=pose_msg_from_pose(plan.goal_position, plan.goal_orientation),
         start_grasp=np.asarray(plan.start_grasp, dtype=np.int32),
         steps=[step_msg_from_plan_step(s) for s in plan.steps],
         cost_rotation=float(sum(abs(s.angle) for s in plan.steps)),
@@ -255,7 +224,9 @@ def pose_array_from_tips(tips_world, probe_orientations, stamp: Time, frame_id: 
     """
     return PoseArray(
         header=Header(stamp=stamp, frame_id=frame_id),
-        poses=[pose_from_um(t, q) for t, q in zip(tips_world, probe_orientations, strict=True)],
+        poses=[
+            pose_msg_from_pose(t, q) for t, q in zip(tips_world, probe_orientations, strict=True)
+        ],
     )
 
 
@@ -272,7 +243,8 @@ def joint_state_from_sample(sample: MotionSample, stamp: Time, frame_id: str) ->
 def pose_stamped_from_object(position, orientation, stamp: Time, frame_id: str) -> PoseStamped:
     """Object position [µm] and orientation ``[x, y, z, w]`` → geometry_msgs/PoseStamped [m]."""
     return PoseStamped(
-        header=Header(stamp=stamp, frame_id=frame_id), pose=pose_from_um(position, orientation)
+        header=Header(stamp=stamp, frame_id=frame_id),
+        pose=pose_msg_from_pose(position, orientation),
     )
 
 
