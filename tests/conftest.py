@@ -152,26 +152,57 @@ class RosTestContext:
         wait_for(condition, timeout, executor=self.executor, message=message)
 
     def call(self, client: Any, request: Any, *, attempts: int, timeout: float) -> Any | None:
-        """Call a service, resending after ``timeout`` [s], up to ``attempts`` times.
+        """:func:`call_with_resend` on this context's executor."""
+        return call_with_resend(
+            client, request, executor=self.executor, attempts=attempts, timeout=timeout
+        )
 
-        For idempotent services only. ``service_is_ready`` can be true before DDS has
-        matched every endpoint of the pair (after a restart the dead server's endpoints
-        even linger until their lease ends), and a request or reply sent in that window is
-        lost; resending is what a real client does too.
 
-        Returns
-        -------
-        The response, or None if no attempt got one.
-        """
-        for _attempt in range(attempts):
-            future = client.call_async(request)
-            try:
-                self.wait_for(future.done, timeout, "the service response")
-            except TimeoutError:
-                client.remove_pending_request(future)
-                continue
-            return future.result()
-        return None
+def call_with_resend(
+    client: Any, request: Any, *, executor: Any, attempts: int, timeout: float
+) -> Any | None:
+    """Call a service, resending after ``timeout`` [s], up to ``attempts`` times.
+
+    For idempotent services only. ``service_is_ready`` can be true before DDS has
+    matched every endpoint of the pair (after a restart the dead server's endpoints
+    even linger until their lease ends), and a request or reply sent in that window is
+    lost; resending is what a real client does too.
+
+    Returns
+    -------
+    The response, or None if no attempt got one.
+    """
+    for _attempt in range(attempts):
+        future = client.call_async(request)
+        try:
+            wait_for(future.done, timeout, executor=executor, message="the service response")
+        except TimeoutError:
+            client.remove_pending_request(future)
+            continue
+        return future.result()
+    return None
+
+
+def plan_service_handshake(client: Any, *, executor: Any, timeout: float = 60.0) -> None:
+    """Wait until ``/plan`` answers, with a request that fails at once (unknown object).
+
+    After one reply both directions of the service are matched, so the caller's next
+    request, which may plan for a minute and must not be resent (``execute=True``), is
+    not lost in the window described in :func:`call_with_resend`.
+
+    Raises
+    ------
+    TimeoutError
+        When no reply came within ``timeout`` [s] (requests resent every 2 s).
+    """
+    from probe_msgs.srv import Plan
+
+    request = Plan.Request(object_name="no-such-object-handshake")
+    attempts = max(1, int(timeout / 2.0))
+    reply = call_with_resend(client, request, executor=executor, attempts=attempts, timeout=2.0)
+    if reply is None:
+        raise TimeoutError(f"/plan did not answer a handshake request within {timeout:.0f} s")
+    assert not reply.success, "the handshake's unknown object was planned for"
 
 
 def wait_for(

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import REPO_ROOT, dds_env, require_module, wait_for
+from conftest import REPO_ROOT, dds_env, plan_service_handshake, require_module, wait_for
 from scipy.spatial.transform import Rotation
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
@@ -226,6 +226,7 @@ def planner(tmp_path_factory):
             message="the planner's /plan service",
         )
         assert p.alive(), p.output()
+        plan_service_handshake(p.client, executor=executor)
         reached = []
         for goal in CANDIDATE_GOALS:
             response = p.call(plan_request(goal))

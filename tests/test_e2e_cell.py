@@ -13,6 +13,7 @@ import signal
 
 import numpy as np
 import pytest
+from conftest import plan_service_handshake
 from scipy.spatial.transform import Rotation
 
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
@@ -61,6 +62,7 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     execute_pub = node.create_publisher(ManipulationPlan, "execute", 10)
     client = node.create_client(PlanSrv, "plan")
     ros_context.wait_for(client.service_is_ready, 60, "the /plan service")
+    plan_service_handshake(client, executor=ros_context.executor)
     ros_context.wait_for(
         lambda: execute_pub.get_subscription_count() >= 2,
         60,

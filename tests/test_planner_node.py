@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import require_module, wait_for
+from conftest import plan_service_handshake, require_module, wait_for
 from scipy.spatial.transform import Rotation
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
@@ -146,6 +146,7 @@ def cell(tmp_path_factory):
             10.0,
             "discovery of plan and execute",
         )
+        plan_service_handshake(c.client, executor=executor)
         yield c
     finally:
         executor.shutdown()

@@ -16,6 +16,7 @@ import uuid
 
 import numpy as np
 import pytest
+from conftest import plan_service_handshake
 from scipy.spatial.transform import Rotation
 
 from probe_cell.scene import (
@@ -374,6 +375,7 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     client.create_subscription(MarkerArray, "scene", scenes.append, 100)
     plan_client = client.create_client(Plan, "plan")
     ros_context.wait_for(plan_client.service_is_ready, 20.0, "/plan")
+    plan_service_handshake(plan_client, executor=ros_context.executor)
 
     response = None
     for deg, axis in itertools.product((90, 60, 180, 30, 120), "yxz"):
