@@ -4,14 +4,16 @@ Every plan is re-simulated by the independent checker (``plan_checker``); every 
 compared with plain Dijkstra on the same explicit query graph.
 """
 
+import dataclasses
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
 from probe_planner.core import graph as graph_mod
-from probe_planner.core.errors import IneligibleGraspError, NoPathError
+from probe_planner.core.errors import CacheError, IneligibleGraspError, NoPathError
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import StepKind, plan_to_json
@@ -112,6 +114,41 @@ def test_cached_graph_reloads_identically(planner, cache_dir):
     assert again.graph.stats.nodes == planner.graph.stats.nodes
     assert (again.graph.adjacency != planner.graph.adjacency).nnz == 0
     np.testing.assert_array_equal(again.graph.node_grasp, planner.graph.node_grasp)
+
+
+def test_cache_key_names_every_input_and_a_foreign_file_is_refused(planner, cache_dir, tmp_path):
+    c = planner.cell
+    spec = graph_mod.CellSpec(
+        points_object=c.points_object.tolist(),  # lists and arrays name the same graph
+        normals_object=c.normals_object,
+        axes_world=c.axes_world,
+        half_angles=c.half_angles,
+        params=c.params,
+        torque_scale=c.torque_scale,
+        object_digest=planner.obj.digest,
+    )
+    key = spec.cache_key()
+    assert (Path(cache_dir) / f"graph-{key[:24]}.npz").exists()  # the planner's own file
+    moved = c.points_object.copy()
+    moved[3, 1] += 1e-9
+    changes = {
+        "points_object": moved,
+        "normals_object": -c.normals_object,
+        "axes_world": c.axes_world[::-1],
+        "half_angles": c.half_angles + 1e-12,
+        "params": dataclasses.replace(c.params, mu=0.4),
+        "torque_scale": c.torque_scale * 2,
+        "object_digest": "another mesh",
+    }
+    keys = {name: dataclasses.replace(spec, **{name: v}).cache_key() for name, v in changes.items()}
+    assert key not in keys.values() and len(set(keys.values())) == len(changes)
+    # A cache file is reloaded only for its own spec.
+    path = tmp_path / "graph.npz"
+    graph_mod.save_graph(planner.graph, path, key)
+    assert graph_mod.load_graph(path, spec).stats.nodes == planner.graph.stats.nodes
+    other = dataclasses.replace(spec, torque_scale=c.torque_scale * 2)
+    with pytest.raises(CacheError, match="belongs to another graph"):
+        graph_mod.load_graph(path, other)
 
 
 def _one_step_doc(planner, q_before, q_after, grasp_row):

@@ -61,6 +61,54 @@ def no_progress(_: str) -> None:
 
 
 @dataclass(frozen=True)
+class CellSpec:
+    """What a graph is built from: contacts, probes, parameters, object. It names the cache.
+
+    Attributes
+    ----------
+    points_object, normals_object : ndarray, shape (n, 3)
+        Contact points [µm] and unit outward normals, object frame (contact id = row + 1).
+    axes_world : ndarray, shape (4, 3)
+        Probe axes, tip → body, world frame.
+    half_angles : ndarray, shape (4,)
+        Physical cone half-angles φ_k [rad].
+    params : PlannerParams
+    torque_scale : float
+        Characteristic length [µm] dividing torques in wrench space (object radius).
+    object_digest : str
+        Digest of the object's mesh (``ObjectModel.digest``).
+    """
+
+    points_object: np.ndarray
+    normals_object: np.ndarray
+    axes_world: np.ndarray
+    half_angles: np.ndarray
+    params: PlannerParams
+    torque_scale: float
+    object_digest: str
+
+    def __post_init__(self) -> None:
+        for name in ("points_object", "normals_object", "axes_world", "half_angles"):
+            value = np.ascontiguousarray(getattr(self, name), dtype=float)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "torque_scale", float(self.torque_scale))
+
+    def cache_key(self) -> str:
+        """Hex digest naming the graph: object, contacts, probes, parameters, code version."""
+        h = hashlib.sha256()
+        meta = {
+            "version": CACHE_VERSION,
+            "object": self.object_digest,
+            "params": self.params.to_dict(),
+            "torque_scale": self.torque_scale,
+        }
+        h.update(json.dumps(meta, sort_keys=True).encode())
+        for arr in (self.points_object, self.normals_object, self.axes_world, self.half_angles):
+            h.update(arr.tobytes())
+        return h.hexdigest()
+
+
+@dataclass(frozen=True)
 class CellModel:
     """Everything about object, probes and physics that the graph is built from.
 
@@ -91,6 +139,22 @@ class CellModel:
     stability: stability.StabilityTable
     pulloff: np.ndarray | None
 
+    @classmethod
+    def from_spec(
+        cls, spec: CellSpec, table: stability.StabilityTable, pulloff: np.ndarray | None
+    ) -> CellModel:
+        """The cell of ``spec`` with its stability tables (computed or reloaded)."""
+        return cls(
+            points_object=spec.points_object,
+            normals_object=spec.normals_object,
+            axes_world=spec.axes_world,
+            half_angles=spec.half_angles,
+            params=spec.params,
+            torque_scale=spec.torque_scale,
+            stability=table,
+            pulloff=pulloff,
+        )
+
     @property
     def n_contacts(self) -> int:
         return len(self.points_object)
@@ -106,18 +170,10 @@ class CellModel:
         return self.half_angles + self.params.collision_margin
 
 
-def make_cell_model(
-    points_object: np.ndarray,
-    normals_object: np.ndarray,
-    axes_world: np.ndarray,
-    half_angles: np.ndarray,
-    params: PlannerParams,
-    torque_scale: float,
-    progress: Progress = no_progress,
-) -> CellModel:
+def make_cell_model(spec: CellSpec, progress: Progress = no_progress) -> CellModel:
     """Compute the stability tables and bundle the cell description."""
-    points = np.ascontiguousarray(points_object, dtype=float)
-    normals = np.ascontiguousarray(normals_object, dtype=float)
+    points, normals, params = spec.points_object, spec.normals_object, spec.params
+    torque_scale = spec.torque_scale
     t0 = time.perf_counter()
     table = stability.stability_table(
         points, normals, params.mu, params.f_max, params.pyramid_sides, torque_scale
@@ -143,16 +199,7 @@ def make_cell_model(
             f"adhesion: {int(pulloff.sum())} (triple, detaching contact) pairs resist the "
             f"pull-off ({time.perf_counter() - t0:.2f} s)"
         )
-    return CellModel(
-        points_object=points,
-        normals_object=normals,
-        axes_world=np.asarray(axes_world, dtype=float),
-        half_angles=np.asarray(half_angles, dtype=float),
-        params=params,
-        torque_scale=float(torque_scale),
-        stability=table,
-        pulloff=pulloff,
-    )
+    return CellModel.from_spec(spec, table, pulloff)
 
 
 # --------------------------------------------------------------------------------------
@@ -747,29 +794,6 @@ def default_cache_dir() -> Path:
     return Path(env) if env else Path.home() / ".cache" / "probe_planner"
 
 
-def cache_key(
-    points_object: np.ndarray,
-    normals_object: np.ndarray,
-    axes_world: np.ndarray,
-    half_angles: np.ndarray,
-    params: PlannerParams,
-    torque_scale: float,
-    object_digest: str,
-) -> str:
-    """Hex digest naming a graph: object, contacts, probes, parameters, code version."""
-    h = hashlib.sha256()
-    meta = {
-        "version": CACHE_VERSION,
-        "object": object_digest,
-        "params": params.to_dict(),
-        "torque_scale": float(torque_scale),
-    }
-    h.update(json.dumps(meta, sort_keys=True).encode())
-    for arr in (points_object, normals_object, axes_world, half_angles):
-        h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
-    return h.hexdigest()
-
-
 def save_graph(graph: ManipulationGraph, path: Path, key: str) -> None:
     """Write graph and stability tables to ``path`` (uncompressed .npz: reload is a copy)."""
     path = Path(path)
@@ -796,18 +820,10 @@ def save_graph(graph: ManipulationGraph, path: Path, key: str) -> None:
     os.replace(tmp, path)  # atomic: a crash never leaves a half-written cache file
 
 
-def load_graph(
-    path: Path,
-    key: str,
-    points_object: np.ndarray,
-    normals_object: np.ndarray,
-    axes_world: np.ndarray,
-    half_angles: np.ndarray,
-    params: PlannerParams,
-    torque_scale: float,
-) -> ManipulationGraph:
-    """Read a graph written by :func:`save_graph`; CacheError if it does not match."""
+def load_graph(path: Path, spec: CellSpec) -> ManipulationGraph:
+    """Read a graph written by :func:`save_graph`; CacheError if it is not ``spec``'s."""
     t0 = time.perf_counter()
+    key, params = spec.cache_key(), spec.params
     try:
         with np.load(path, allow_pickle=False) as z:
             if str(z["key"]) != key:
@@ -822,27 +838,18 @@ def load_graph(
                 triples=z["triples"],
                 is_fc=z["is_fc"],
                 quality=z["quality"],
-                n_contacts=len(points_object),
+                n_contacts=len(spec.points_object),
                 mu=params.mu,
                 f_max=params.f_max,
                 sides=params.pyramid_sides,
-                torque_scale=float(torque_scale),
+                torque_scale=spec.torque_scale,
             )
             pulloff = z["pulloff"] if "pulloff" in z.files else None
     except (OSError, KeyError, ValueError, EOFError) as exc:
         raise CacheError(f"cannot read graph cache {path}: {exc}") from None
     if params.adhesion and pulloff is None:
         raise CacheError(f"cache file {path} lacks the adhesion table")
-    cell = CellModel(
-        points_object=np.ascontiguousarray(points_object, dtype=float),
-        normals_object=np.ascontiguousarray(normals_object, dtype=float),
-        axes_world=np.asarray(axes_world, dtype=float),
-        half_angles=np.asarray(half_angles, dtype=float),
-        params=params,
-        torque_scale=float(torque_scale),
-        stability=table,
-        pulloff=pulloff,
-    )
+    cell = CellModel.from_spec(spec, table, pulloff)
     oset = sample_orientations(params.sampling, params.generations, params.theta_samp)
     stats.update(build_time_s=time.perf_counter() - t0, from_cache=True)
     return ManipulationGraph(
@@ -858,31 +865,23 @@ def load_graph(
 
 
 def load_or_build_graph(
-    points_object: np.ndarray,
-    normals_object: np.ndarray,
-    axes_world: np.ndarray,
-    half_angles: np.ndarray,
-    params: PlannerParams,
-    torque_scale: float,
-    object_digest: str,
-    cache_dir: Path | None,
-    progress: Progress = no_progress,
+    spec: CellSpec, cache_dir: Path | None, progress: Progress = no_progress
 ) -> ManipulationGraph:
-    """Reload graph and tables from ``cache_dir`` when the key matches, else build and store.
+    """Reload graph and tables from ``cache_dir`` when ``spec``'s key matches, else build
+    and store. The file is ``graph-<first 24 hex digits of the key>.npz``.
 
     The cell (stability tables included) is ``graph.cell``.
     """
-    inputs = (points_object, normals_object, axes_world, half_angles, params, torque_scale)
-    key = cache_key(*inputs, object_digest)
+    key = spec.cache_key()
     path = None if cache_dir is None else Path(cache_dir) / f"graph-{key[:24]}.npz"
     if path is not None and path.exists():
         try:
-            graph = load_graph(path, key, *inputs)
+            graph = load_graph(path, spec)
             progress(f"graph loaded from cache {path} in {graph.stats.build_time_s:.2f} s")
             return graph
         except CacheError as exc:
             progress(f"ignoring unusable cache: {exc}; rebuilding")
-    cell = make_cell_model(*inputs, progress=progress)
+    cell = make_cell_model(spec, progress=progress)
     graph = build_graph(cell, progress)
     if path is not None:
         try:

@@ -143,17 +143,16 @@ class Planner:
             contacts = sample_contacts(obj, self.params.n_contacts, rng)
         self.contacts = contacts
         progress(f"{obj.name}: {contacts.n} contact points ({time.perf_counter() - t0:.2f} s)")
-        self.graph = graph_mod.load_or_build_graph(
-            contacts.points,
-            contacts.normals,
-            probes.axes_world,
-            probes.half_angles,
-            self.params,
-            float(obj.radius),
-            obj.digest,
-            cache_dir,
-            progress=progress,
+        spec = graph_mod.CellSpec(
+            points_object=contacts.points,
+            normals_object=contacts.normals,
+            axes_world=probes.axes_world,
+            half_angles=probes.half_angles,
+            params=self.params,
+            torque_scale=obj.radius,
+            object_digest=obj.digest,
         )
+        self.graph = graph_mod.load_or_build_graph(spec, cache_dir, progress=progress)
         self.cell = self.graph.cell
         self._lock = threading.Lock()
         self._qbuf: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
