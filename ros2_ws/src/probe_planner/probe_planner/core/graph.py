@@ -110,19 +110,14 @@ class CellSpec:
 
 @dataclass(frozen=True)
 class CellModel:
-    """Everything about object, probes and physics that the graph is built from.
+    """Everything about object, probes and physics that the graph is built from: its
+    :class:`CellSpec` and the orientation-independent stability tables.
 
     Attributes
     ----------
-    points_object, normals_object : ndarray, shape (n, 3)
-        Contact points [µm] and unit outward normals, object frame (contact id = row + 1).
-    axes_world : ndarray, shape (4, 3)
-        Probe axes, tip → body, world frame.
-    half_angles : ndarray, shape (4,)
-        Physical cone half-angles φ_k [rad].
-    params : PlannerParams
-    torque_scale : float
-        Characteristic length [µm] dividing torques in wrench space (object radius).
+    spec : CellSpec
+        Contacts, probes, parameters, object (``points_object``, ``axes_world``, ``params``,
+        ... are read through to it).
     stability : stability.StabilityTable
         Force closure and quality of every contact triple.
     pulloff : ndarray of bool, shape (T, n) or None
@@ -130,30 +125,38 @@ class CellModel:
         (only with the adhesion model).
     """
 
-    points_object: np.ndarray
-    normals_object: np.ndarray
-    axes_world: np.ndarray
-    half_angles: np.ndarray
-    params: PlannerParams
-    torque_scale: float
+    spec: CellSpec
     stability: stability.StabilityTable
     pulloff: np.ndarray | None
 
-    @classmethod
-    def from_spec(
-        cls, spec: CellSpec, table: stability.StabilityTable, pulloff: np.ndarray | None
-    ) -> CellModel:
-        """The cell of ``spec`` with its stability tables (computed or reloaded)."""
-        return cls(
-            points_object=spec.points_object,
-            normals_object=spec.normals_object,
-            axes_world=spec.axes_world,
-            half_angles=spec.half_angles,
-            params=spec.params,
-            torque_scale=spec.torque_scale,
-            stability=table,
-            pulloff=pulloff,
-        )
+    @property
+    def points_object(self) -> np.ndarray:
+        """Contact points [µm], object frame, shape (n, 3)."""
+        return self.spec.points_object
+
+    @property
+    def normals_object(self) -> np.ndarray:
+        """Unit outward contact normals, object frame, shape (n, 3)."""
+        return self.spec.normals_object
+
+    @property
+    def axes_world(self) -> np.ndarray:
+        """Probe axes, tip → body, world frame, shape (4, 3)."""
+        return self.spec.axes_world
+
+    @property
+    def half_angles(self) -> np.ndarray:
+        """Physical cone half-angles φ_k [rad], shape (4,)."""
+        return self.spec.half_angles
+
+    @property
+    def params(self) -> PlannerParams:
+        return self.spec.params
+
+    @property
+    def torque_scale(self) -> float:
+        """Characteristic length [µm] dividing torques in wrench space."""
+        return self.spec.torque_scale
 
     @property
     def n_contacts(self) -> int:
@@ -199,7 +202,7 @@ def make_cell_model(spec: CellSpec, progress: Progress = no_progress) -> CellMod
             f"adhesion: {int(pulloff.sum())} (triple, detaching contact) pairs resist the "
             f"pull-off ({time.perf_counter() - t0:.2f} s)"
         )
-    return CellModel.from_spec(spec, table, pulloff)
+    return CellModel(spec, table, pulloff)
 
 
 # --------------------------------------------------------------------------------------
@@ -849,7 +852,7 @@ def load_graph(path: Path, spec: CellSpec) -> ManipulationGraph:
         raise CacheError(f"cannot read graph cache {path}: {exc}") from None
     if params.adhesion and pulloff is None:
         raise CacheError(f"cache file {path} lacks the adhesion table")
-    cell = CellModel.from_spec(spec, table, pulloff)
+    cell = CellModel(spec, table, pulloff)
     oset = sample_orientations(params.sampling, params.generations, params.theta_samp)
     stats.update(build_time_s=time.perf_counter() - t0, from_cache=True)
     return ManipulationGraph(
