@@ -20,6 +20,7 @@ from conftest import plan_service_handshake
 from scipy.spatial.transform import Rotation
 
 from probe_cell.scene import (
+    MAX_DRAWN_FACES,
     ProbeRole,
     SceneModel,
     TickAssembler,
@@ -85,18 +86,37 @@ def test_cone_triangles_refuse_too_few_segments():
 # -- object geometry ---------------------------------------------------------------------
 
 
-def test_mesh_geometry_keeps_small_meshes_and_hulls_big_ones():
+def test_mesh_geometry_keeps_small_meshes_and_decimates_big_ones(monkeypatch):
     import trimesh
+
+    from probe_planner.core.objects import load_bundled
 
     small = trimesh.creation.icosphere(subdivisions=2)  # 320 faces
     g = mesh_geometry(small.vertices, small.faces, "ball")
     assert g.faces.shape == (320, 3) and g.source == "mesh ball"
     assert g.triangle_points_object_um.shape == (960, 3)
-    big = trimesh.creation.icosphere(subdivisions=4)  # 5120 faces
-    g = mesh_geometry(big.vertices, big.faces, "ball")
-    assert g.source == "convex hull of mesh ball" and len(g.faces) <= 5120
+    # A non-convex part (the bracket, its holes and notches) with 10 688 faces.
+    bracket = load_bundled("bracket").mesh
+    big = bracket.subdivide().subdivide()
+    g = mesh_geometry(big.vertices, big.faces, "bracket")
+    assert g.source == f"mesh bracket decimated from {len(big.faces)} to {len(g.faces)} faces"
+    assert 1000 <= len(g.faces) <= MAX_DRAWN_FACES
+    drawn = trimesh.Trimesh(g.vertices_object_um, g.faces, process=False)
+    assert drawn.is_winding_consistent and drawn.volume == pytest.approx(big.volume, rel=0.01)
+    assert drawn.volume < 0.8 * big.convex_hull.volume  # the concavities are still there
+    # Every drawn vertex lies on the part's surface (to 0.5 % of its size).
+    _, distance, _ = trimesh.proximity.closest_point(bracket, g.vertices_object_um)
+    assert distance.max() < 0.005 * bracket.scale
+
+    # Without the decimator: the convex hull, faces outward, and the source says so.
+    def unavailable(*args, **kwargs):
+        raise ImportError("No module named 'fast_simplification'")
+
+    monkeypatch.setattr(trimesh.Trimesh, "simplify_quadric_decimation", unavailable)
+    g = mesh_geometry(big.vertices, big.faces, "bracket")
+    assert g.source == "convex hull of mesh bracket"
     hull = trimesh.Trimesh(g.vertices_object_um, g.faces, process=False)
-    assert hull.is_winding_consistent and hull.volume == pytest.approx(big.volume)  # outward
+    assert hull.is_winding_consistent and hull.volume == pytest.approx(big.convex_hull.volume)
     cube = np.array(list(itertools.product((0.0, 1.0), repeat=3)))
     assert trimesh.Trimesh(*_geometry_arrays(contact_hull_geometry(cube))).volume > 0
 

@@ -47,7 +47,7 @@ __all__ = [
 #: Probe colours 1..4 (matplotlib's tab10 red, green, blue, purple), shared with the review.
 PROBE_COLOURS = ("#d62728", "#2ca02c", "#1f77b4", "#9467bd")
 
-#: Meshes with more faces are drawn as their convex hull (fast to render and to send).
+#: Meshes with more faces are decimated to this many (fast to render and to send).
 MAX_DRAWN_FACES = 2000
 
 
@@ -68,7 +68,8 @@ class ObjectGeometry:
     vertices_object_um : ndarray, shape (V, 3)
     faces : ndarray of int, shape (F, 3)
     source : str
-        What was drawn ("mesh <path>", "convex hull of mesh <path>", "contact hull", "none").
+        What was drawn ("mesh <path>", "mesh <path> decimated from F to F' faces",
+        "convex hull of mesh <path>", "contact hull", "none").
     """
 
     vertices_object_um: np.ndarray
@@ -129,22 +130,40 @@ def _resolve_mesh(mesh: str, search_dirs: Sequence[Path]) -> Path | None:
 
 
 def mesh_geometry(vertices_object_um: np.ndarray, faces: np.ndarray, name: str) -> ObjectGeometry:
-    """Geometry of a mesh already in the object frame; its convex hull above
-    :data:`MAX_DRAWN_FACES` faces."""
+    """Geometry of a mesh already in the object frame, decimated to
+    :data:`MAX_DRAWN_FACES` faces when it has more.
+
+    Decimation is quadric edge collapse (``trimesh.simplify_quadric_decimation``, on
+    ``fast-simplification``): it keeps the part's shape, holes and concavities included,
+    where a convex hull would hide them. Without that package (a system ROS install
+    that skipped it), or if decimation fails, the convex hull is drawn and ``source`` says
+    so.
+    """
     vertices = np.asarray(vertices_object_um, dtype=float)
     faces = np.asarray(faces, dtype=np.int64)
-    if len(faces) > MAX_DRAWN_FACES:
-        import trimesh
+    if len(faces) <= MAX_DRAWN_FACES:
+        return ObjectGeometry(vertices, faces, f"mesh {name}")
+    import trimesh
 
-        # trimesh orients the hull's faces outwards (qhull's simplices are not), which
-        # renderers that cull back faces need.
-        hull = trimesh.convex.convex_hull(vertices)
-        return ObjectGeometry(
-            np.asarray(hull.vertices, dtype=float),
-            np.asarray(hull.faces, dtype=np.int64),
-            f"convex hull of mesh {name}",
-        )
-    return ObjectGeometry(vertices, faces, f"mesh {name}")
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    try:
+        small = mesh.simplify_quadric_decimation(face_count=MAX_DRAWN_FACES)
+        if 0 < len(small.faces) <= MAX_DRAWN_FACES:
+            return ObjectGeometry(
+                np.asarray(small.vertices, dtype=float),
+                np.asarray(small.faces, dtype=np.int64),
+                f"mesh {name} decimated from {len(faces)} to {len(small.faces)} faces",
+            )
+    except Exception:  # ImportError without fast-simplification, or a mesh it rejects
+        pass
+    # trimesh orients the hull's faces outwards (qhull's simplices are not), which
+    # renderers that cull back faces need.
+    hull = trimesh.convex.convex_hull(vertices)
+    return ObjectGeometry(
+        np.asarray(hull.vertices, dtype=float),
+        np.asarray(hull.faces, dtype=np.int64),
+        f"convex hull of mesh {name}",
+    )
 
 
 def object_geometry(plan: dict | None, search_dirs: Sequence[Path] = ()) -> ObjectGeometry:
@@ -166,7 +185,8 @@ def object_geometry(plan: dict | None, search_dirs: Sequence[Path] = ()) -> Obje
     Returns
     -------
     ObjectGeometry
-        Meshes with more than :data:`MAX_DRAWN_FACES` faces are drawn as their convex hull.
+        Meshes with more than :data:`MAX_DRAWN_FACES` faces are decimated
+        (:func:`mesh_geometry`).
     """
     plan = plan or {}
     obj = plan.get("object") or {}
