@@ -61,7 +61,8 @@ RUN python3 -m venv --system-site-packages "${PROBE_VENV}" \
         lz4==4.4.5 \
         matplotlib==3.11.2 \
         pillow==13.0.0 \
-        imageio==2.38.2
+        imageio==2.38.2 \
+        fast-simplification==0.2.0
 
 # The venv's python first on PATH (python3 -m probe_cell.review etc. use it); matplotlib
 # without a display.

@@ -358,6 +358,10 @@ def test_tips_um_refuses_a_wrong_pose_count(conversions):
 # -- the node, in-process ----------------------------------------------------------------
 
 
+def _stamp_ns(stamp) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
 def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     ros_context, driver_cell, ros_import, tmp_path
 ):
@@ -415,6 +419,16 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
         10.0,
         "a scene of the finished plan",
     )
+    # Stop the driver's ticks and let the subscribers catch up: a loaded executor may have
+    # published scenes (and tips) that the client has not taken yet.
+    ros_context.executor.remove_node(cell.driver)
+
+    def caught_up() -> bool:
+        tip_stamps = {stamp for stamp, _ in cell.tips}
+        drawn = {_stamp_ns(m.markers[0].header.stamp) for m in scenes}
+        return len(scenes) == scene.published and drawn <= tip_stamps
+
+    ros_context.wait_for(caught_up, 10.0, "every scene and its tips received")
 
     tips_by_stamp = dict(cell.tips)
     objects_by_stamp = {s: (p, q) for s, p, q in cell.objects}
@@ -423,7 +437,7 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     stamps, captions = [], set()
     for msg in scenes:
         by = {(m.ns, m.id): m for m in msg.markers}
-        stamp = by["tips", 0].header.stamp.sec * 10**9 + by["tips", 0].header.stamp.nanosec
+        stamp = _stamp_ns(by["tips", 0].header.stamp)
         stamps.append(stamp)
         # The tips drawn are the driver's tips of that very tick.
         assert np.allclose(_points(by["tips", 0]) * 1e6, tips_by_stamp[stamp], atol=1e-6)
