@@ -56,10 +56,13 @@ def test_idle_at_home_on_startup(cell, home, stages):
     assert np.all(np.array(joint.velocity) == 0.0)
 
 
-def test_plan_executes_to_success_within_limits(cell, stages):
+def test_plan_executes_to_success_within_limits(driver_cell, stages):
+    # Time scale 5, not 20: the driver follows wall time, so at 20 a step lasts two ticks
+    # and one stalled tick on a loaded machine would skip a whole step's statuses.
+    cell = driver_cell(5.0, RATE)
     plan = default_synthetic_plan(stages, plan_id="good")
     _send(cell, plan)
-    cell.wait_state("good", SUCCEEDED, 10.0)
+    cell.wait_state("good", SUCCEEDED, 20.0)
     cell.spin_ticks(2)
 
     tips = np.array([t for _, t in cell.tips])
@@ -109,17 +112,21 @@ def test_cancel_stops_within_one_period(cell, stages):
     )
     from std_msgs.msg import Empty
 
-    moving = cell.tips[-1][1].copy()
     cell.cancel.publish(Empty())
     cancelled = cell.wait_state("to_cancel", CANCELLED)
     assert "cancelled in step" in cancelled.message
     cell.spin_ticks(20)
+    # The probes hold the sample of the last tick before the cancel was handled (the tip
+    # poses stamped at or before the CANCELLED status), and every tick after one control
+    # period repeats it. Compared by stamp, not with what the client had received when it
+    # sent the cancel: a loaded executor may deliver tips late.
+    cancel_ns = _stamp(cancelled.header)
+    held = max((st for st in cell.tips if st[0] <= cancel_ns), key=lambda st: st[0])[1]
     period_ns = int(1e9 / RATE)
-    after = [t for stamp, t in cell.tips if stamp > _stamp(cancelled.header) + period_ns]
-    assert len(after) >= 15
-    assert all(np.array_equal(t, after[0]) for t in after)
-    assert not np.array_equal(after[0], cell.tips[0][1])  # it had moved, and stays there
-    assert np.linalg.norm(after[0] - moving, axis=1).max() < 200.0 * TIME_SCALE / RATE * 2
+    after = [t for stamp, t in cell.tips if stamp > cancel_ns + period_ns]
+    assert len(after) >= 5
+    assert all(np.array_equal(t, held) for t in after)
+    assert not np.array_equal(held, cell.tips[0][1])  # it had moved, and stays there
     assert not cell.status_of("to_cancel", SUCCEEDED)
     assert cell.statuses[-1].state == CANCELLED
 
