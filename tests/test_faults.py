@@ -138,7 +138,9 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     from probe_driver_sim.conversions import plan_msg_from_driver_plan
     from probe_driver_sim.synthetic import default_synthetic_plan
 
-    time_scale = 10.0
+    # Slow enough that plan-a is still running when the kill lands, even if this process
+    # sees its statuses late (about 2 s of plan left once it reached step 0).
+    time_scale = 4.0
     state_file = tmp_path / "driver-state.json"
     args = [
         *_main("probe_driver_sim.node"),
@@ -150,12 +152,16 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     ]
     node = ros_context.create_node("fault_client")
     tips: list[np.ndarray] = []
+    tip_stamps: list[int] = []  # [ns], the driver's clock
     objects: list = []
     statuses: list = []
     node.create_subscription(
         PoseArray,
         "tip_poses",
-        lambda m: tips.append(np.array([_um(p.position) for p in m.poses])),
+        lambda m: (
+            tips.append(np.array([_um(p.position) for p in m.poses])),
+            tip_stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+        ),
         1000,
     )
     node.create_subscription(PoseStamped, "object_pose", objects.append, 1000)
@@ -186,7 +192,12 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     first.popen.send_signal(signal.SIGKILL)
     assert first.popen.wait(timeout=10) == -signal.SIGKILL
     assert not any(s.state == SUCCEEDED for s in statuses), "plan-a ended before the kill"
-    ros_context.executor.spin_once(timeout_sec=0.2)  # take what was already delivered
+    # Take everything already delivered: spin until no sample came for 0.5 s.
+    quiet_since, seen = time.monotonic(), len(tips)
+    while time.monotonic() - quiet_since < 0.5:
+        ros_context.executor.spin_once(timeout_sec=0.1)
+        if len(tips) != seen:
+            quiet_since, seen = time.monotonic(), len(tips)
     before = list(tips)
     saved = DriverSnapshot.from_json(state_file.read_text(), stages)
     assert saved.state == ExecutionState.EXECUTING and saved.plan_id == "plan-a"
@@ -198,6 +209,7 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     assert np.max(np.abs(saved.tips_world - home)) > 1.0  # it was not at home
 
     tips.clear()
+    tip_stamps.clear()
     objects.clear()
     statuses.clear()
     driver = python_process(args)
@@ -233,10 +245,18 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
         "plan-b to finish",
     )
     assert not [s for s in statuses if s.plan_id == "plan-b" and s.state not in (1, 2)]
-    # The approach starts from the restored tips: the first moving samples are next to them.
+    # The approach starts from the restored tips: the first moving sample is no farther
+    # from them than the speed limit allows since the last still one (no jump, by the
+    # driver's own clock, so a late delivery here cannot fail it).
     speed = max(s.max_speed for s in stages) * time_scale  # µm per node-clock second
-    moved = [t for t in tips[len(restored) :] if np.max(np.abs(t - saved.tips_world)) > 1e-6]
-    assert moved and np.max(np.linalg.norm(moved[0] - saved.tips_world, axis=1)) < speed * 0.05
+    first = next(
+        i
+        for i in range(len(restored), len(tips))
+        if np.max(np.abs(tips[i] - saved.tips_world)) > 1e-6
+    )
+    elapsed_s = (tip_stamps[first] - tip_stamps[first - 1]) * 1e-9
+    jump = np.max(np.linalg.norm(tips[first] - saved.tips_world, axis=1))
+    assert jump <= speed * elapsed_s * (1 + 1e-6) + 1e-6, (jump, speed, elapsed_s)
     # ... and it ends on plan-b's goal, holding the object there.
     goal = objects[-1].pose
     assert np.allclose(_um(goal.position), plan_b.goal_position, atol=1e-3)
@@ -337,8 +357,8 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
 def test_sigterm_records_every_message_already_delivered(
     ros_context, ros_import, python_process, tmp_path
 ):
-    """A burst of 4 × 500 messages, SIGTERM 0.1 s later (long after the burst reached the
-    recorder's DDS reader, shorter than the recorder needs to process it): all recorded."""
+    """A burst of 4 × 500 messages, SIGTERM as soon as DDS acknowledged them (they are in
+    the recorder's DDS reader, and it has not had the time to process them): all recorded."""
     ros_import("probe_msgs.msg")
     from geometry_msgs.msg import Pose, PoseArray
 
@@ -380,7 +400,7 @@ def test_sigterm_records_every_message_already_delivered(
         msg.header.frame_id = str(i)
         for pub in pubs:
             pub.publish(msg)
-    time.sleep(0.1)
+    assert all(pub.wait_for_all_acked(Duration(seconds=15)) for pub in pubs)
     recorder.popen.send_signal(signal.SIGTERM)
     assert recorder.popen.wait(timeout=30) == 0, recorder.output()
     got: dict[str, list[int]] = {t: [] for t in topics}
