@@ -142,9 +142,16 @@ def test_round_trip_of_every_cell_topic(ros_context, msgs):
         10.0,
         f"{N} messages on each topic",
     )
+    latest = {topic: recorder.latest_publish_ns(topic) for topic in CELL_TOPICS}
     counts = recorder.close()
     assert counts == dict.fromkeys(CELL_TOPICS, N)
     data = out.getvalue()
+    newest = {
+        t: max(r.publish_time_ns for r in iter_raw_messages(data) if r.topic == t)
+        for t in CELL_TOPICS
+    }
+    assert latest == newest  # what probe-cell waits on before closing
+    assert recorder.latest_publish_ns("/not_recorded") is None
 
     got: dict[str, list] = {topic: [] for topic in CELL_TOPICS}
     for record, decoded in iter_decoded_messages(data):

@@ -179,6 +179,30 @@ def _plan_and_execute(args, client_node, status: dict, done: threading.Event, st
     return 0 if status["state"] == "succeeded" else 1
 
 
+def _wait_recorded(recorder: McapRecorder, scene, status: dict, timeout: float = 5.0) -> None:
+    """Wait until the recording holds the run's end: the driver's terminal status and a
+    scene drawn from that tick or a later one (so the review and Foxglove show how it
+    ended). Nothing to wait for if no plan ran. Logs, rather than fails, on timeout.
+    """
+    end_ns = status.get("stamp_ns")
+    if end_ns is None:
+        return
+
+    def recorded() -> bool:
+        got_status = recorder.latest_publish_ns("/execution_status") or 0
+        last_scene = scene.last_scene_ns
+        scene_done = last_scene is not None and last_scene[0] >= end_ns
+        got_scene = scene_done and (recorder.latest_publish_ns("/scene") or 0) >= last_scene[1]
+        return got_status >= end_ns and got_scene
+
+    deadline = time.monotonic() + timeout
+    while not recorded():
+        if time.monotonic() > deadline:
+            _log(f"the recorder did not get the run's last status and scene in {timeout:g} s")
+            return
+        time.sleep(0.02)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     # Imported here so that `probe-cell --help` stays fast.
@@ -236,6 +260,7 @@ def main(argv: list[str] | None = None) -> int:
             if msg.state in _TERMINAL and status["state"] == "running":
                 status["state"] = _TERMINAL[msg.state]
                 status["message"] = msg.message
+                status["stamp_ns"] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
                 done.set()
 
         client_node.create_subscription(ExecutionStatus, "execution_status", on_status, 50)
@@ -255,10 +280,11 @@ def main(argv: list[str] | None = None) -> int:
                 if stop.is_set():
                     _log(f"{stop.reason}: cancelling the plan and closing the recording")
                     cancel_pub.publish(Empty())
-                # Let the last samples reach the recorder before closing the file; on
-                # every path, so that even a failed or interrupted run leaves a complete
-                # MCAP file.
-                time.sleep(0.5)
+                    if status["state"] == "running":
+                        done.wait(2.0)  # the driver's CANCELLED status
+                _wait_recorded(recorder, scene, status)
+                # On every path, so that even a failed or interrupted run leaves a
+                # complete MCAP file.
                 counts = recorder.close()
         _log(
             f"recorded {sum(counts.values())} messages: "

@@ -163,6 +163,7 @@ class McapRecorder:
         self._pending: dict[str, str | None] = {}
         self._plans_seen: set[str] = set()
         self._closed = False
+        self._latest_publish_ns: dict[str, int] = {}
         self._start_ns = time.time_ns()
         meta = dict(run_metadata or {})
         record = _run_record(list(wanted), meta, self._start_ns)
@@ -190,6 +191,17 @@ class McapRecorder:
         """Messages recorded per subscribed topic."""
         with self._lock:
             return self._writer.message_counts
+
+    def latest_publish_ns(self, topic: str) -> int | None:
+        """Largest publish time recorded on ``topic`` [ns], or None before its first message.
+
+        The publish time is the message's ``header.stamp`` for types that start with a
+        header, else the DDS source timestamp (wall clock at ``publish``). Messages of one
+        topic arrive in order, so once this reaches a message's publish time, that message
+        is in the file: what ``probe-cell`` waits for before closing.
+        """
+        with self._lock:
+            return self._latest_publish_ns.get(topic)
 
     @property
     def topic_types(self) -> dict[str, str]:
@@ -237,6 +249,8 @@ class McapRecorder:
                 publish_time_ns=publish,
                 sequence=info.get("publication_sequence_number") or 0,
             )
+            if publish > self._latest_publish_ns.get(topic, -1):
+                self._latest_publish_ns[topic] = publish
             if plan_cls is not None:
                 try:
                     plan = deserialize_message(data, plan_cls)

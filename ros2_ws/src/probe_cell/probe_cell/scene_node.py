@@ -35,6 +35,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections import OrderedDict
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -290,6 +291,9 @@ class SceneNode(Node):
             self.settings, warn=lambda line: logger.warning(line, throttle_duration_sec=1.0)
         )
         self.published = 0
+        #: ``(tick stamp, wall clock just before publishing) [ns]`` of the last scene, or
+        #: None: with :meth:`McapRecorder.latest_publish_ns`, tells when a recorder has it.
+        self.last_scene_ns: tuple[int, int] | None = None
 
         self._pub = self.create_publisher(MarkerArray, "scene", QOS_DEPTH)
         # Raw: the plan's size is checked before it is deserialised (as in the driver).
@@ -310,6 +314,9 @@ class SceneNode(Node):
     def _on_message(self, msg) -> None:
         scene = self.builder.add(msg)
         if scene is not None:
+            stamp = scene.markers[0].header.stamp
+            # One assignment, so a reader in another thread never sees a torn pair.
+            self.last_scene_ns = (stamp.sec * 1_000_000_000 + stamp.nanosec, time.time_ns())
             self._pub.publish(scene)
             self.published += 1
 
