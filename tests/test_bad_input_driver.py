@@ -16,7 +16,6 @@ Plans arriving while one runs are rejected and the running plan continues.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -362,24 +361,36 @@ def huge_plan(stages):
     return serialize_message(msg)
 
 
-def test_huge_plan_is_rejected_quickly_by_its_size(cell, huge_plan, home, stages):
+def test_huge_plan_is_rejected_by_its_size_before_it_is_read(
+    cell, huge_plan, home, stages, monkeypatch
+):
+    from probe_driver_sim import node as driver_node
     from probe_driver_sim.conversions import MAX_PLAN_BYTES
 
+    # Deserialising 100 000 steps would take rclpy ~6 s and stall the control loop: the
+    # size check must come first. A spy on the node's deserialiser shows it does (a wall
+    # clock bound would tell it too, but not on a loaded machine).
+    read: list[int] = []
+    real = driver_node.deserialize_message
+
+    def spy(data, cls):
+        read.append(len(data))
+        return real(data, cls)
+
+    monkeypatch.setattr(driver_node, "deserialize_message", spy)
     data = huge_plan  # bytes
     assert len(data) > 50e6
     cell.execute.publish(data)
-    published = time.monotonic()
     rejected = assert_rejected_without_motion(cell, home, "huge", "plan message is ")
     assert f"plan message is {len(data)} bytes, more than {MAX_PLAN_BYTES}" in rejected.message
-    # Deserialising 100 000 steps alone would take rclpy ~6 s: the size check comes first.
-    # (The wait includes the 5 ticks of the no-motion check and moving 51 MB through DDS;
-    # 4 s leaves room for a loaded CI machine and still tells the two apart.)
-    assert time.monotonic() - published < 4.0
+    assert read == []  # never deserialised
     assert_executes_a_valid_plan(cell, stages)
+    assert read and max(read) < MAX_PLAN_BYTES  # the spy sees the plans the node does read
 
 
-# Time scale 5: the plan runs ~2.6 s, long enough for three plans to arrive meanwhile.
-@pytest.mark.parametrize("cell", [5.0], indirect=True, ids=["time_scale=5"])
+# Time scale 2: the plan runs ~6.5 s, long enough for three plans (one of 51 MB) to arrive
+# and be rejected meanwhile, on a loaded machine too.
+@pytest.mark.parametrize("cell", [2.0], indirect=True, ids=["time_scale=2"])
 def test_plans_arriving_while_one_runs_are_rejected_and_it_continues(cell, stages, huge_plan):
     later = {
         "second": _good_msg(stages, "second"),  # valid, but one plan at a time
@@ -396,7 +407,7 @@ def test_plans_arriving_while_one_runs_are_rejected_and_it_continues(cell, stage
         if plan_id != "huge":
             assert "plan 'first' is executing" in reject.message
         assert cell.driver.driver.executing and cell.driver.driver.status.plan_id == "first"
-    done = cell.wait_state("first", SUCCEEDED, 10.0)
+    done = cell.wait_state("first", SUCCEEDED, 30.0)
     assert done.progress == 1.0 and done.step_count == 4
     for plan_id in later:
         assert not cell.status_of(plan_id, EXECUTING)

@@ -139,7 +139,19 @@ def test_probe_scene_adds_the_same_scenes_to_a_recording_offline(demo, tmp_path)
     live, offline = _scenes_by_stamp(source), _scenes_by_stamp(data)
     common = sorted(set(live) & set(offline))
     assert len(common) >= 0.8 * len(live) and len(offline) > 0
-    for stamp in common:
+
+    def with_plan(scene) -> bool:
+        return any(m.ns == "probes" for m in scene.markers)
+
+    # The plan (/execute) and the driver's first statuses race on separate topics, so the
+    # live node may draw a first tick or two before it has the plan, where the recorder
+    # (and so the offline pass) got the plan first. From the first scene both drew with
+    # the plan on, they must agree.
+    first = next(i for i, t in enumerate(common) if with_plan(live[t]) or with_plan(offline[t]))
+    both = next(i for i, t in enumerate(common) if with_plan(live[t]) and with_plan(offline[t]))
+    window = [(with_plan(live[t]), with_plan(offline[t])) for t in common[first : both + 1]]
+    assert both - first <= 3, window
+    for stamp in common[:first] + common[both:]:
         a = {(m.ns, m.id): m for m in live[stamp].markers}
         b = {(m.ns, m.id): m for m in offline[stamp].markers}
         assert a.keys() == b.keys()

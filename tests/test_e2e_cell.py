@@ -101,6 +101,7 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     planner.popen.terminate()
     recorder.popen.send_signal(signal.SIGTERM)
     assert recorder.popen.wait(timeout=20) == 0, recorder.output()[-2000:]
+    assert driver.popen.wait(timeout=20) is not None  # gone before the replay starts
 
     rec = _read(mcap_path)
     # The plan is in the recording, complete.

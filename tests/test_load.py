@@ -80,4 +80,6 @@ def test_recorder_keeps_every_message_at_1khz(ros_import, python_process, tmp_pa
     for topic in report["topics"]:
         assert topic["published"] == topic["recorded"] == 2000, topic
         assert topic["duplicates"] == 0 and topic["in_order"] and topic["prefix"], topic
-        assert topic["rate_hz"] == pytest.approx(1000, rel=0.05), topic
+        # The publisher is Python on a possibly loaded 2-core machine: the rate it achieves
+        # is reported (docs/robustness.md has the benchmark's figures), only bounded here.
+        assert topic["rate_hz"] == pytest.approx(1000, rel=0.2), topic

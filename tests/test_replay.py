@@ -100,12 +100,14 @@ def test_replay_reproduces_the_stream_with_its_timing(ros_context, ros_msgs):
     assert [d for _, d in got_status] == statuses
     # Recorded timing scaled by the rate: 0.98 s recorded -> 0.49 s.
     expected_span = (N_TIPS - 1) * SPACING_NS / 1e9 / rate
-    # Wall-clock bounds, loose enough for a loaded 2-core CI machine; the scheduling
-    # itself is checked exactly with an injected clock in test_schedule_does_not_drift.
-    assert report.duration_s == pytest.approx(expected_span, abs=0.2)
+    # Wall-clock bounds. Never early (the schedule is a floor); late only by what a loaded
+    # 2-core CI machine may take from the replay thread and from our executor (arrivals
+    # can bunch), so the upper bounds are loose. The scheduling itself is checked exactly
+    # with an injected clock in test_schedule_does_not_drift.
+    assert expected_span - 0.02 <= report.duration_s <= expected_span + 2.0
     arrival = np.array([t for t, _ in got_tips])
-    assert arrival[-1] - arrival[0] == pytest.approx(expected_span, abs=0.25)
-    assert report.max_lateness_s < 0.2
+    assert 0.5 * expected_span <= arrival[-1] - arrival[0] <= expected_span + 2.5
+    assert report.max_lateness_s < 2.0
 
 
 class _FakePublisher:

@@ -241,6 +241,40 @@ def test_ticks_without_an_object_and_throttling():
     assert all(t is None for t in [assembler.add(995, "tips", "x")])  # incomplete
 
 
+def _rule(status: str) -> bool | None:  # statuses here are strings: "idle", "exec", "done"
+    return {"exec": True, "idle": False}.get(status)
+
+
+@pytest.mark.parametrize("order", list(itertools.permutations(range(3))))
+def test_the_first_tick_of_a_plan_waits_for_its_object_whatever_the_order(order):
+    assembler = TickAssembler(period_ns=0, object_rule=_rule)
+    # Idle ticks have no object and need none.
+    assert assembler.add(10, "tips", "t10") is None
+    assert assembler.add(10, "status", "idle").object_pose is None
+    # The first executing tick: tips, object, status in any order; it comes with its object.
+    msgs = [(20, "tips", "t20"), (20, "object", "o20"), (20, "status", "exec")]
+    out = [t for i in order if (t := assembler.add(*msgs[i])) is not None]
+    assert [(t.stamp_ns, t.object_pose) for t in out] == [(20, "o20")]
+
+
+def test_a_driver_restarted_without_an_object_is_not_waited_for():
+    assembler = TickAssembler(period_ns=0, object_rule=_rule)
+    for stamp, status in ((10, "exec"), (20, "done")):
+        for kind, value in (("tips", "t"), ("object", "o"), ("status", status)):
+            tick = assembler.add(stamp, kind, value)
+        assert tick is not None and tick.object_pose == "o"
+    # After a plan ended the object stays: a tick without its pose waits for it.
+    assert assembler.add(30, "tips", "t") is None
+    assert assembler.add(30, "status", "done") is None
+    assert assembler.add(30, "object", "o").stamp_ns == 30
+    # Restarted: idle, no object published; every tick is drawn, and none waits after.
+    for stamp in (40, 50):
+        assert assembler.add(stamp, "tips", "t") is None
+        assert assembler.add(stamp, "status", "idle").object_pose is None
+    assert assembler.add(60, "tips", "t") is None
+    assert assembler.add(60, "status", "done").object_pose is None  # no object seen since
+
+
 def _drawn(assembler, messages) -> list[int]:
     return [t.stamp_ns for m in messages if (t := assembler.add(*m)) is not None]
 
@@ -481,7 +515,7 @@ def test_probe_scene_refuses_bad_parameters(python_process, ros_import, paramete
 def test_scene_node_survives_malformed_input(ros_context, ros_import):
     ros_import("probe_msgs.msg")
     ros_import("visualization_msgs.msg")
-    from geometry_msgs.msg import Pose, PoseArray
+    from geometry_msgs.msg import Pose, PoseArray, PoseStamped
     from probe_msgs.msg import ExecutionStatus, ManipulationPlan
     from visualization_msgs.msg import MarkerArray
 
@@ -497,6 +531,7 @@ def test_scene_node_survives_malformed_input(ros_context, ros_import):
     pubs = {
         "tips": client.create_publisher(PoseArray, "tip_poses", 10),
         "status": client.create_publisher(ExecutionStatus, "execution_status", 10),
+        "object": client.create_publisher(PoseStamped, "object_pose", 10),
         "plan": client.create_publisher(ManipulationPlan, "execute", 10),
     }
     ros_context.wait_for(
@@ -512,10 +547,13 @@ def test_scene_node_survives_malformed_input(ros_context, ros_import):
     def tick(sec: int, n_poses: int) -> None:
         tips = PoseArray(poses=[Pose() for _ in range(n_poses)])
         status = ExecutionStatus(state=ExecutionStatus.STATE_EXECUTING, plan_id="broken")
-        for msg in (tips, status):
+        pose = PoseStamped()  # an executing driver places the object
+        pose.pose.orientation.w = 1.0
+        for msg in (tips, status, pose):
             msg.header.stamp.sec = sec
             msg.header.frame_id = "world"
         pubs["tips"].publish(tips)
+        pubs["object"].publish(pose)
         pubs["status"].publish(status)
 
     tick(10, 3)  # three poses: ignored (warned), no scene

@@ -22,7 +22,7 @@ Roles (how a probe is drawn) come from the plan step being executed:
 from __future__ import annotations
 
 import enum
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -525,10 +525,17 @@ class TickAssembler:
     The driver publishes, per tick and with one stamp, ``tip_poses``, ``object_pose`` (once
     an object was placed) and ``execution_status``. They arrive on separate topics in any
     order, so a scene drawn from "the latest of each" can mix two ticks. This class returns
-    a tick only once its tips and status (and its object pose, after the first object pose
-    was seen) are all in, and at most one tick per cell ``[k period_ns, (k+1) period_ns)``
-    of stamps: the first tick of a cell to complete. Incomplete ticks older than a returned
-    one are dropped, as are all but ``keep`` pending ticks.
+    a tick only once its tips and status, and its object pose if the tick has one, are all
+    in, and at most one tick per cell ``[k period_ns, (k+1) period_ns)`` of stamps: the
+    first tick of a cell to complete. Incomplete ticks older than a returned one are
+    dropped, as are all but ``keep`` pending ticks.
+
+    Whether a tick has an object pose is decided by ``object_rule(status)`` when it can
+    tell from the status alone (True: it has one; False: it has none, and the driver holds
+    no object any more, e.g. after a restart), and otherwise (None) by whether an object
+    pose was seen since the last False. So the first tick of a plan waits for its object
+    pose whatever the order the three messages come in, and a driver that restarted
+    without an object does not leave the scene waiting for poses that never come.
 
     Why a fixed grid of the driver's clock rather than "``period_ns`` after the last tick
     drawn": which ticks get drawn is then a function of the stamps alone. A tick lost or
@@ -547,9 +554,17 @@ class TickAssembler:
         A message this much older than the last tick returned means the clock went back
         (a replay started over): the assembler starts afresh. Anything less old is a late
         message of a finished tick and is ignored.
+    object_rule : callable(status) -> bool or None, optional
+        See above; by default always None (an object pose is awaited once one was seen).
     """
 
-    def __init__(self, period_ns: int, keep: int = 8, reset_ns: int = 1_000_000_000) -> None:
+    def __init__(
+        self,
+        period_ns: int,
+        keep: int = 8,
+        reset_ns: int = 1_000_000_000,
+        object_rule: Callable[[object], bool | None] | None = None,
+    ) -> None:
         if period_ns < 0 or keep < 1 or reset_ns < 0:
             raise ValueError(
                 f"need period_ns >= 0, keep >= 1, reset_ns >= 0; got {period_ns}, {keep}, "
@@ -558,6 +573,7 @@ class TickAssembler:
         self.period_ns = int(period_ns)
         self.keep = int(keep)
         self.reset_ns = int(reset_ns)
+        self._object_rule = object_rule or (lambda status: None)
         self._pending: dict[int, dict[str, object]] = {}
         self._object_seen = False
         self._last_ns: int | None = None
@@ -584,9 +600,14 @@ class TickAssembler:
         entry[kind] = value
         while len(self._pending) > self.keep:
             del self._pending[min(self._pending)]
-        if not (
-            "tips" in entry and "status" in entry and ("object" in entry or not self._object_seen)
-        ):
+        if "tips" not in entry or "status" not in entry:
+            return None
+        has_object = self._object_rule(entry["status"])
+        if has_object is False:
+            self._object_seen = False
+        elif has_object is None:
+            has_object = self._object_seen
+        if has_object and "object" not in entry:
             return None
         for stamp in [s for s in self._pending if s <= stamp_ns]:
             del self._pending[stamp]

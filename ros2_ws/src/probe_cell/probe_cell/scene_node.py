@@ -110,6 +110,17 @@ _DESCRIPTIONS = {
 }
 
 
+def _tick_has_object(status: ExecutionStatus) -> bool | None:
+    """Whether the driver's tick of ``status`` carries an object pose, when the status
+    tells: while executing it always does; idle means no plan ran since the driver started
+    (or restarted), so it holds none. After a plan ended it holds the object it had."""
+    if status.state == ExecutionStatus.STATE_EXECUTING:
+        return True
+    if status.state == ExecutionStatus.STATE_IDLE:
+        return False
+    return None
+
+
 @dataclass(frozen=True)
 class SceneSettings:
     """How scenes are drawn (the node's parameters; see the module docstring).
@@ -159,7 +170,7 @@ class SceneBuilder:
         self._warn = warn or (lambda _line: None)
         self._plans: OrderedDict[str, tuple[SceneModel, list]] = OrderedDict()
         self._geometries: OrderedDict[str, ObjectGeometry] = OrderedDict()
-        self._ticks = TickAssembler(round(1e9 / settings.rate))
+        self._ticks = TickAssembler(round(1e9 / settings.rate), object_rule=_tick_has_object)
 
     def _geometry(self, name: str, plan: dict) -> ObjectGeometry:
         """The object's mesh by name from the configured directory; else the contact hull."""
