@@ -376,6 +376,16 @@ def _drive_planner_clients(
                     raise RuntimeError(f"probe-planner exited before serving {service}:\n{gone}")
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"service {service} not available after 120 s")
+        # Handshake per client: a request that fails at once (no such object), resent every
+        # 2 s until answered. A reply sent before the server has discovered this client's
+        # reply reader is dropped; once one came back, none of the timed ones can be.
+        for k, client in enumerate(plan_clients):
+            for _attempt in range(30):
+                reply, _ = call(client, PlanSrv.Request(object_name="no-such-object"), 2.0)
+                if reply is not None:
+                    break
+            else:
+                raise TimeoutError(f"client {k} got no reply from {service} in 60 s")
         # Warm-up (not timed): the first request builds or loads the graph (minutes, maybe).
         res, warmup = call(
             plan_clients[0],
