@@ -23,6 +23,7 @@ from probe_cell.review import (
     load_recording,
     object_geometry,
     render_review,
+    run_outcome,
     step_segments,
 )
 from probe_cell.schemas import message_definition
@@ -200,6 +201,25 @@ def test_load_recording_arrays_match_what_was_written(recording):
     }
 
 
+def test_run_outcome_reads_the_last_status(recording):
+    import dataclasses
+
+    rec = load_recording(recording[0])
+    assert run_outcome(rec) == "succeeded"
+
+    def ending(state: int, step: int) -> str:
+        states = np.append(rec.status_state[:-1], state)
+        steps = np.append(rec.status_step[:-1], step)
+        return run_outcome(dataclasses.replace(rec, status_state=states, status_step=steps))
+
+    assert ending(3, 1) == "cancelled in step 2"
+    assert ending(5, -1) == "failed"
+    assert ending(1, 2) == "still executing (recording ended)"
+    assert ending(9, -1) == "state 9"
+    empty = dataclasses.replace(rec, status_state=np.zeros(0, int), status_step=np.zeros(0, int))
+    assert run_outcome(empty) == "no status recorded"
+
+
 def test_step_segments_follow_status_and_plan_kinds(recording):
     rec = load_recording(recording[0])
     segments = step_segments(rec)
@@ -264,6 +284,9 @@ def test_review_writes_three_files(recording, review):
     assert '<table class="steps">' in page
     assert page.count("<tr><td>") == len(plan["steps"])
     assert "<h1>Probe cell run: cube</h1>" in page
+    assert "<tr><th>outcome</th><td>succeeded</td></tr>" in page
+    assert "<tr><th>steps</th><td>3 of 3 executed</td></tr>" in page
+    assert f"<td>{3 * np.pi / 4 + 0.5:.3f} rad (rotation {3 * np.pi / 4:.3f} + gait 0.500)" in page
     # Self-contained: nothing is fetched from elsewhere.
     assert not re.search(r'(src|href)="(?!data:)', page)
 

@@ -53,6 +53,7 @@ __all__ = [
     "render_animation",
     "render_review",
     "render_timeline",
+    "run_outcome",
     "step_segments",
 ]
 
@@ -600,6 +601,22 @@ def _steps_table(plan: dict | None) -> str:
     )
 
 
+#: ``ExecutionStatus.state`` names.
+STATE_NAMES = ("idle", "executing", "succeeded", "cancelled", "rejected", "failed")
+
+
+def run_outcome(rec: RunRecording) -> str:
+    """How the run ended, from its last ``/execution_status``: ``"succeeded"``, ``"cancelled
+    in step 4"``, ``"still executing (recording ended)"``, ... or ``"no status recorded"``."""
+    if rec.status_state.size == 0:
+        return "no status recorded"
+    state, step = int(rec.status_state[-1]), int(rec.status_step[-1])
+    name = STATE_NAMES[state] if 0 <= state < len(STATE_NAMES) else f"state {state}"
+    if state == STATE_EXECUTING:
+        return "still executing (recording ended)"
+    return f"{name} in step {step + 1}" if name in ("cancelled", "failed") and step >= 0 else name
+
+
 def _kv_table(items: dict[str, Any], css: str) -> str:
     rows = "".join(
         f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(_fmt(v))}</td></tr>"
@@ -614,13 +631,23 @@ def render_html(
     """Write a self-contained page: images as base64 data URIs, run and plan tables."""
     plan = rec.plan or {}
     run = {k: v for k, v in rec.run.items() if k != "plan"}
+    cost = plan.get("cost") or {}
+    n_steps = len(plan.get("steps") or [])
     summary = {
         "object": (plan.get("object") or {}).get("name", rec.run.get("object", "")),
-        "steps": len(plan.get("steps") or []),
-        "cost [rad]": plan.get("cost", {}),
-        "tip samples": int(rec.tip_time_s.size),
-        "object pose samples": int(rec.object_time_s.size),
-        "duration [s]": float(max(rec.tip_time_s.max(initial=0), rec.object_time_s.max(initial=0))),
+        "outcome": run_outcome(rec),
+        "steps": f"{len(step_segments(rec))} of {n_steps} executed",
+        "cost": (
+            f"{cost['total']:.3f} rad (rotation {cost.get('rotation', 0.0):.3f} + gait "
+            f"{cost.get('gait', 0.0):.3f})"
+            if "total" in cost
+            else "-"
+        ),
+        "recorded": (
+            f"{max(rec.tip_time_s.max(initial=0), rec.object_time_s.max(initial=0)):.2f} s "
+            f"(wall clock), {rec.tip_time_s.size} tip and {rec.object_time_s.size} object "
+            "pose samples"
+        ),
     }
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>
