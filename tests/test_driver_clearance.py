@@ -13,11 +13,23 @@ checked first.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from probe_driver_sim.motion import DriverState, RotateSegment, build_trajectory
+from probe_driver_sim.errors import PlanRejectedError
+from probe_driver_sim.motion import (
+    DriverState,
+    LinearSegment,
+    RotateSegment,
+    Trajectory,
+    build_trajectory,
+    linear_profile,
+)
+from probe_driver_sim.validation import cone_problems, prepare_execution
+from probe_planner.core.collision import cones_intersect
 
 APEX_EXCLUSION_UM = 1.0  # surface points this close to a holding probe's apex are its contact
 DEPTH_TOL_UM = 1e-3
@@ -149,9 +161,68 @@ def test_no_probe_cone_enters_the_object_on_real_plans(
         worst, where = _penetrations(traj, surface, stages, probes[0].half_angle, probes[0].length)
         assert np.all(worst <= DEPTH_TOL_UM), (plan.plan_id, worst, where)
         _check_idle_clearance(traj, plan, stages)
-        # Not guaranteed by construction for free moves (the planner checks the grasping
-        # cones only), but it holds for these plans and must not regress.
+        # The driver's interlock (validation.cone_problems) accepts these plans, and the
+        # sampled oracle agrees that no two cones meet.
+        assert np.allclose(plan.probe_half_angles, [p.half_angle for p in probes])
+        assert cone_problems(traj, plan, stages) == [], plan.plan_id
         assert _cone_pairs_that_meet(traj, stages, probes[0].half_angle) == {}, plan.plan_id
+    # Wired into acceptance: the same plan with cones so wide that the tetrahedral axes
+    # (109.5° apart) leave no room between them is refused before any motion.
+    wide = dataclasses.replace(plans[0], probe_half_angles=np.full(4, np.radians(56.0)))
+    with pytest.raises(PlanRejectedError, match=r"probes 1 and 2 would collide"):
+        prepare_execution(wide, stages, DriverState(home), control_period=0.01)
+
+
+def _sweep(stages, home, height_um: float):
+    """A one-segment trajectory in which probe 1's tip sweeps sideways, 8 mm, across probe
+    2's cone axis ``height_um`` up that axis from probe 2's tip (negative: below it)."""
+    axes = np.array([s.axis_world for s in stages])
+    across = home[1] + height_um * axes[1]
+    side = np.cross(axes[1], axes[0])
+    side /= np.linalg.norm(side)
+    start, end = home.copy(), home.copy()
+    start[0], end[0] = across - 4000.0 * side, across + 4000.0 * side
+    segment = LinearSegment(
+        start, end, np.zeros(3), np.zeros(3), np.array([0.0, 0, 0, 1]),
+        linear_profile(start, end, stages), -1, "reposition", None,
+    )  # fmt: skip
+    return Trajectory("sweep", (segment,), 0)
+
+
+def test_cone_interlock_is_rigorous_between_samples(stages, home, monkeypatch):
+    from probe_driver_sim import validation
+    from probe_driver_sim.synthetic import default_synthetic_plan
+
+    plan = dataclasses.replace(default_synthetic_plan(stages), probe_half_angles=np.full(4, 0.5))
+    axes = np.array([s.axis_world for s in stages])
+
+    def oracle(trajectory):
+        t = np.linspace(0.0, trajectory.duration, 8001)
+        tips = trajectory.sample(t).tips_world
+        return t, cones_intersect(tips[:, 1] - tips[:, 0], axes[0], axes[1], 0.5, 0.5)
+
+    # Probe 1 sweeps 8 mm across probe 2's axis 20 µm above its tip: the cones meet for
+    # ~0.2 % of the sweep (dense oracle), between the samples of a 4-point check.
+    grazing = _sweep(stages, home, 20.0)
+    t, meet = oracle(grazing)
+    assert meet.any() and meet.mean() < 0.01 and not meet[np.linspace(0, 8000, 4).astype(int)].any()
+    problems = cone_problems(grazing, plan, stages)
+    assert len(problems) == 1 and problems[0].startswith(
+        "probes 1 and 2 would collide (their cones meet) in the approach (reposition) at t = "
+    )
+    when = float(problems[0].rsplit("t = ", 1)[1].removesuffix(" s"))
+    assert t[meet][0] - 0.05 <= when <= t[meet][-1]  # reported where the oracle finds it
+    # Rigorous by inflation, not by luck of the sampling: with samples 1 mm apart, 50
+    # times the width of the window, it is still caught.
+    monkeypatch.setattr(validation, "CONE_CHECK_STEP_UM", 1000.0)
+    assert len(cone_problems(grazing, plan, stages)) == 1
+    monkeypatch.undo()
+    # No false alarm: 200 µm below probe 2's tip the oracle finds no contact, nor does it.
+    clear = _sweep(stages, home, -200.0)
+    assert not oracle(clear)[1].any()
+    assert cone_problems(clear, plan, stages) == []
+    # A plan without half-angles (synthetic, hand-made) is not checked.
+    assert cone_problems(grazing, default_synthetic_plan(stages), stages) == []
 
 
 def test_idle_probes_keep_their_clearance_on_the_synthetic_plan(stages, home):

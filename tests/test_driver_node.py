@@ -205,6 +205,11 @@ def test_plan_message_round_trip_and_units(ros_import, stages):
         assert a.kind == b.kind and a.grasp_after == b.grasp_after
         assert np.allclose(a.tips_after, b.tips_after, atol=1e-9)
         assert np.array_equal(a.orientation_after, b.orientation_after)
+    # Half-angles (the cone interlock's input): 0 when the plan has none, else carried.
+    assert np.array_equal(back.probe_half_angles, np.zeros(4))
+    cones = dataclasses.replace(plan, probe_half_angles=[0.5, 0.51, 0.52, 0.53])
+    again = driver_plan_from_msg(plan_msg_from_driver_plan(cones))
+    assert np.array_equal(again.probe_half_angles, [0.5, 0.51, 0.52, 0.53])
     orientations = [probe_quaternion_from_axis(s.axis_world) for s in stages]
     poses = pose_array_from_tips(np.eye(4, 3) * 1e6, orientations, msg.header.stamp, "world")
     assert poses.header.frame_id == "world" and poses.poses[0].position.x == 1.0

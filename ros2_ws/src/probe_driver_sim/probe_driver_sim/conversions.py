@@ -159,7 +159,14 @@ def driver_plan_from_msg(msg: ManipulationPlan) -> DriverPlan:
         steps=tuple(plan_step_from_msg(s) for s in msg.steps),
         object_name=msg.object_name,
         object_radius=float(msg.object_radius) * UM_PER_M,
+        probe_half_angles=np.array([float(p.half_angle) for p in msg.probes]),
     )
+
+
+def _half_angles(plan: DriverPlan) -> np.ndarray:
+    """The plan's half-angles, or zeros (unknown) for each probe when it has none."""
+    half = plan.probe_half_angles
+    return half if len(half) == len(plan.probe_ids) else np.zeros(len(plan.probe_ids))
 
 
 def step_msg_from_plan_step(step: PlanStep) -> ManipulationStep:
@@ -186,8 +193,9 @@ def plan_msg_from_driver_plan(
 ) -> ManipulationPlan:
     """:class:`DriverPlan` [µm] → probe_msgs/ManipulationPlan [m].
 
-    For tests and tools that feed the driver without the planner: probe half-angles,
-    lengths, contact normals, force set-points and ``plan_json`` are left empty.
+    For tests and tools that feed the driver without the planner: probe lengths, contact
+    normals, force set-points and ``plan_json`` are left empty, half-angles 0 unless the
+    plan has them.
     """
     return ManipulationPlan(
         header=Header(stamp=stamp or Time(), frame_id=frame_id),
@@ -195,8 +203,13 @@ def plan_msg_from_driver_plan(
         object_name=plan.object_name,
         object_radius=float(plan.object_radius) / UM_PER_M,
         probes=[
-            Probe(id=pid, axis=vector3_msg_from_direction(axis))
-            for pid, axis in zip(plan.probe_ids, plan.probe_axes_world, strict=True)
+            Probe(id=pid, axis=vector3_msg_from_direction(axis), half_angle=float(half))
+            for pid, axis, half in zip(
+                plan.probe_ids,
+                plan.probe_axes_world,
+                _half_angles(plan),
+                strict=True,
+            )
         ],
         contacts=[
             ContactPoint(id=int(cid), point=point_msg_from_point(p))

@@ -447,6 +447,10 @@ class DriverPlan:
     object_radius : float
         Bounding radius of the object about its centre O [µm] (0: unknown; the contacts'
         largest distance from O is used then, see :attr:`clearance_radius`).
+    probe_half_angles : ndarray, shape (n_p,)
+        The plan's probe cone half-angles φ_k [rad], in ``probe_ids`` order; empty (or any
+        entry 0) when the plan does not give them, and then the cone interlock
+        (:func:`~probe_driver_sim.validation.cone_problems`) cannot run.
     """
 
     plan_id: str
@@ -462,10 +466,13 @@ class DriverPlan:
     steps: tuple[PlanStep, ...]
     object_name: str = ""
     object_radius: float = 0.0
+    probe_half_angles: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "probe_ids", tuple(int(x) for x in self.probe_ids))
         object.__setattr__(self, "object_radius", float(self.object_radius))
+        half = np.array(self.probe_half_angles, dtype=float).reshape(-1)
+        object.__setattr__(self, "probe_half_angles", half)
         axes = np.array(self.probe_axes_world, dtype=float).reshape(-1, 3)
         object.__setattr__(self, "probe_axes_world", axes)
         ids = np.array(self.contact_ids, dtype=np.int64).reshape(-1)

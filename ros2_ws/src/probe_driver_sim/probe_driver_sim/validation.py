@@ -4,8 +4,9 @@
 unit axes and quaternions, known contact ids, grasp and pose continuity, tips on
 ``c + R p``, the start against what the driver holds); :func:`trajectory_problems` checks
 the motion the driver would make (every tip inside its stage, exactly and at the control
-period; speeds within limits);
-:func:`prepare_execution` runs both and returns the trajectory or raises
+period; speeds within limits); :func:`cone_problems` is the probe–probe interlock (no two
+probe cones meet at any time of the motion, when the plan gives the cone half-angles);
+:func:`prepare_execution` runs them and returns the trajectory or raises
 :class:`~probe_driver_sim.errors.PlanRejectedError` with every reason.
 """
 
@@ -31,6 +32,7 @@ from probe_driver_sim.motion import (
     quat_multiply,
     quat_normalize,
 )
+from probe_planner.core.collision import cones_intersect
 
 #: Quaternion continuity (sign-invariant distance) between consecutive poses.
 ORIENTATION_TOL = 1e-9
@@ -365,6 +367,70 @@ def trajectory_problems(trajectory: Trajectory, stages, control_period: float) -
     return problems
 
 
+#: Longest tip travel [µm] between two samples of the cone interlock: the inflation it
+#: needs (δ / sin φ along the axis) stays a few µm, far below the planner's margins.
+CONE_CHECK_STEP_UM = 2.0
+
+
+def cone_problems(trajectory: Trajectory, plan: DriverPlan, stages) -> list[str]:
+    """Probe pairs whose cones would meet at some time of ``trajectory`` (empty if none).
+
+    The interlock behind "free moves cannot bring two probes together": the planner checks
+    the grasping probes' cones along rotations; this checks every probe pair along the
+    whole motion, free moves (lift, approach, reposition, detach) included, as the driver
+    will run it. Rigorous, not sampled: the motion is sampled so that no tip travels more
+    than δ ≤ :data:`CONE_CHECK_STEP_UM` between samples (speed limit × time), and each
+    cone is inflated to contain every cone whose apex is within δ of the sample (apex moved
+    back by ``δ / sin φ`` along the axis); the infinite cones are then tested exactly
+    (:func:`probe_planner.core.collision.cones_intersect`), which is conservative for the
+    real, finite ones. A plan without half-angles (0 or missing, e.g. synthetic test
+    plans) is not checked.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    plan : DriverPlan
+        Gives the cone half-angles φ_k [rad].
+    stages : sequence of StageSpec, length 4
+        Gives the probe axes (tip → body, world) and speed limits.
+
+    Returns
+    -------
+    list of str
+        One reason per colliding pair: the probes, the step and phase, the time.
+    """
+    stages = check_stages(stages)
+    half = np.asarray(plan.probe_half_angles, dtype=float)
+    if half.shape != (N_PROBES,) or not np.all((half > 0) & (half < np.pi / 2)):
+        return []
+    axes = np.array([s.axis_world for s in stages])  # (4, 3), unit
+    vmax = max(s.max_speed for s in stages)
+    times = []
+    for start, end in zip(trajectory.starts, trajectory.ends, strict=True):
+        n = max(2, math.ceil(vmax * (end - start) / CONE_CHECK_STEP_UM) + 1)
+        times.append(np.linspace(start, end, n))
+    t = np.concatenate(times)
+    tips = trajectory.sample(t).tips_world  # (n, 4, 3)
+    # Per interval [t_i, t_i+1] and probe: the travel bound δ (the chord bounds the distance
+    # of every point of a line or of a short arc from its start), and the inflated apex.
+    travel = np.linalg.norm(np.diff(tips, axis=0), axis=2)  # (n-1, 4)
+    apex = tips[:-1] - (travel / np.sin(half))[..., None] * axes
+    problems = []
+    for i in range(N_PROBES):
+        for j in range(i + 1, N_PROBES):
+            meet = cones_intersect(apex[:, j] - apex[:, i], axes[i], axes[j], half[i], half[j])
+            if not np.any(meet):
+                continue
+            when = float(t[np.argmax(meet)])
+            seg = trajectory.segments[trajectory.segment_at(when)]
+            step = "the approach" if seg.step_index < 0 else f"step {seg.step_index}"
+            problems.append(
+                f"probes {i + 1} and {j + 1} would collide (their cones meet) in {step} "
+                f"({seg.phase}) at t = {when:.3f} s"
+            )
+    return problems
+
+
 def prepare_execution(
     plan: DriverPlan, stages, state: DriverState, control_period: float
 ) -> Trajectory:
@@ -373,13 +439,15 @@ def prepare_execution(
     Raises
     ------
     PlanRejectedError
-        With every reason from :func:`plan_problems`, then from :func:`trajectory_problems`.
+        With every reason from :func:`plan_problems`, then from :func:`trajectory_problems`
+        and :func:`cone_problems`.
     """
     problems = plan_problems(plan, stages, state)
     if problems:
         raise PlanRejectedError(problems)
     trajectory = build_trajectory(plan, stages, state)
     problems = trajectory_problems(trajectory, stages, control_period)
+    problems += cone_problems(trajectory, plan, stages)
     if problems:
         raise PlanRejectedError(problems)
     return trajectory
