@@ -392,10 +392,6 @@ def test_tips_um_refuses_a_wrong_pose_count(conversions):
 # -- the node, in-process ----------------------------------------------------------------
 
 
-def _stamp_ns(stamp) -> int:
-    return stamp.sec * 10**9 + stamp.nanosec
-
-
 def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     ros_context, driver_cell, ros_import, tmp_path
 ):
@@ -407,6 +403,7 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     from rclpy.parameter import Parameter
     from visualization_msgs.msg import Marker, MarkerArray
 
+    from probe_cell.conversions import stamp_ns
     from probe_cell.scene_node import SceneNode
     from probe_planner.node import PlannerNode
 
@@ -459,7 +456,7 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
 
     def caught_up() -> bool:
         tip_stamps = {stamp for stamp, _ in cell.tips}
-        drawn = {_stamp_ns(m.markers[0].header.stamp) for m in scenes}
+        drawn = {stamp_ns(m.markers[0].header.stamp) for m in scenes}
         return len(scenes) == scene.published and drawn <= tip_stamps
 
     ros_context.wait_for(caught_up, 10.0, "every scene and its tips received")
@@ -471,7 +468,7 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     stamps, captions = [], set()
     for msg in scenes:
         by = {(m.ns, m.id): m for m in msg.markers}
-        stamp = _stamp_ns(by["tips", 0].header.stamp)
+        stamp = stamp_ns(by["tips", 0].header.stamp)
         stamps.append(stamp)
         # The tips drawn are the driver's tips of that very tick.
         assert np.allclose(_points(by["tips", 0]) * 1e6, tips_by_stamp[stamp], atol=1e-6)

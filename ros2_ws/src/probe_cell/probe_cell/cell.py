@@ -36,6 +36,7 @@ from rclpy.signals import SignalHandlerOptions
 from scipy.spatial.transform import Rotation
 from std_msgs.msg import Empty
 
+from probe_cell.conversions import stamp_ns
 from probe_cell.recorder import McapRecorder
 from probe_cell.review import render_review
 from probe_planner.dds import apply_dds_defaults
@@ -260,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
             if msg.state in _TERMINAL and status["state"] == "running":
                 status["state"] = _TERMINAL[msg.state]
                 status["message"] = msg.message
-                status["stamp_ns"] = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                status["stamp_ns"] = stamp_ns(msg.header.stamp)
                 done.set()
 
         client_node.create_subscription(ExecutionStatus, "execution_status", on_status, 50)

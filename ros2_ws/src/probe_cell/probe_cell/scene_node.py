@@ -50,7 +50,13 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import MarkerArray
 
-from probe_cell.conversions import marker_array_from_view, object_pose_um, points_msgs, tips_um
+from probe_cell.conversions import (
+    marker_array_from_view,
+    object_pose_um,
+    points_msgs,
+    stamp_ns,
+    tips_um,
+)
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io import (
     CdrMcapWriter,
@@ -236,8 +242,7 @@ class SceneBuilder:
             kind, value = "status", msg
         else:
             raise TypeError(f"not a cell message: {type(msg).__name__}")
-        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        tick = self._ticks.add(stamp_ns, kind, value)
+        tick = self._ticks.add(stamp_ns(msg.header.stamp), kind, value)
         if tick is None:
             return None
         tips_header, tips = tick.tips_world_um
@@ -325,9 +330,8 @@ class SceneNode(Node):
     def _on_message(self, msg) -> None:
         scene = self.builder.add(msg)
         if scene is not None:
-            stamp = scene.markers[0].header.stamp
             # One assignment, so a reader in another thread never sees a torn pair.
-            self.last_scene_ns = (stamp.sec * 1_000_000_000 + stamp.nanosec, time.time_ns())
+            self.last_scene_ns = (stamp_ns(scene.markers[0].header.stamp), time.time_ns())
             self._pub.publish(scene)
             self.published += 1
 
@@ -440,12 +444,11 @@ def add_scene(
             tips += message.topic == "/tip_poses"
             scene = builder.add(deserialize_message(message.data, cls))
             if scene is not None:
-                stamp = scene.markers[0].header.stamp
                 writer.write(
                     SCENE_TOPIC,
                     serialize_message(scene),
                     message.log_time_ns,
-                    stamp.sec * 1_000_000_000 + stamp.nanosec,
+                    stamp_ns(scene.markers[0].header.stamp),
                     scenes,
                 )
                 scenes += 1
