@@ -382,6 +382,17 @@ def test_markers_place_the_object_where_the_pose_says(conversions, scale):
     assert [m.action for m in gone.markers if m.ns == "object"] == [Marker.DELETE]
 
 
+def test_state_names_follow_the_message_constants(ros_import):
+    ros_import("probe_msgs.msg")
+    from probe_msgs.msg import ExecutionStatus
+
+    from probe_cell.scene import EXECUTION_STATE_NAMES, execution_state_name
+
+    for value, name in enumerate(EXECUTION_STATE_NAMES):
+        assert getattr(ExecutionStatus, f"STATE_{name.upper()}") == value
+    assert execution_state_name(6) == "" and execution_state_name(-1, unknown="?") == "?"
+
+
 def test_tips_um_refuses_a_wrong_pose_count(conversions):
     from geometry_msgs.msg import Pose, PoseArray
 

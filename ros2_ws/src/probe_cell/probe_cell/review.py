@@ -39,7 +39,13 @@ from probe_cell.mcap_io import (
     iter_decoded_messages,
     read_metadata,
 )
-from probe_cell.scene import PROBE_COLOURS, ObjectGeometry, cone_basis, object_geometry
+from probe_cell.scene import (
+    PROBE_COLOURS,
+    ObjectGeometry,
+    cone_basis,
+    execution_state_name,
+    object_geometry,
+)
 from probe_planner.geometry_conversions import UM_PER_M
 
 __all__ = [
@@ -601,17 +607,13 @@ def _steps_table(plan: dict | None) -> str:
     )
 
 
-#: ``ExecutionStatus.state`` names.
-STATE_NAMES = ("idle", "executing", "succeeded", "cancelled", "rejected", "failed")
-
-
 def run_outcome(rec: RunRecording) -> str:
     """How the run ended, from its last ``/execution_status``: ``"succeeded"``, ``"cancelled
     in step 4"``, ``"still executing (recording ended)"``, ... or ``"no status recorded"``."""
     if rec.status_state.size == 0:
         return "no status recorded"
     state, step = int(rec.status_state[-1]), int(rec.status_step[-1])
-    name = STATE_NAMES[state] if 0 <= state < len(STATE_NAMES) else f"state {state}"
+    name = execution_state_name(state, unknown=f"state {state}")
     if state == STATE_EXECUTING:
         return "still executing (recording ended)"
     return f"{name} in step {step + 1}" if name in ("cancelled", "failed") and step >= 0 else name

@@ -73,6 +73,7 @@ from probe_cell.scene import (
     SceneModel,
     TickAssembler,
     contact_hull_geometry,
+    execution_state_name,
     mesh_geometry,
     scene_view,
 )
@@ -94,15 +95,6 @@ __all__ = [
 QOS_DEPTH = 10
 #: Plans and objects kept (a plan is shown once the driver reports on it).
 KEEP_PLANS = 8
-
-_STATE_NAMES = {
-    ExecutionStatus.STATE_IDLE: "idle",
-    ExecutionStatus.STATE_EXECUTING: "executing",
-    ExecutionStatus.STATE_SUCCEEDED: "succeeded",
-    ExecutionStatus.STATE_CANCELLED: "cancelled",
-    ExecutionStatus.STATE_REJECTED: "rejected",
-    ExecutionStatus.STATE_FAILED: "failed",
-}
 
 #: The node's ROS parameters (one per :class:`SceneSettings` field, defaults from it).
 _DESCRIPTIONS = {
@@ -266,7 +258,7 @@ class SceneBuilder:
             object_quat=quat,
             step_index=status.step_index,
             step_progress=status.step_progress,
-            state=_STATE_NAMES.get(status.state, ""),
+            state=execution_state_name(status.state),
             finished=status.state == ExecutionStatus.STATE_SUCCEEDED,
             segments=self.settings.cone_segments,
         )
