@@ -109,12 +109,13 @@ def _pose(marker) -> tuple[float, ...]:
 
 
 def _scenes_by_stamp(data: bytes) -> dict[int, object]:
+    from probe_cell.conversions import stamp_ns
     from probe_cell.mcap_io import iter_decoded_messages
 
     out = {}
     for _, msg in iter_decoded_messages(data, topics=["/scene"]):
         stamp = msg.markers[0].header.stamp
-        out[stamp.sec * 10**9 + stamp.nanosec] = msg
+        out[stamp_ns(stamp)] = msg
     return out
 
 

@@ -135,6 +135,7 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     from geometry_msgs.msg import PoseArray, PoseStamped
     from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 
+    from probe_cell.conversions import stamp_ns
     from probe_driver_sim.conversions import plan_msg_from_driver_plan
     from probe_driver_sim.synthetic import default_synthetic_plan
 
@@ -160,7 +161,7 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
         "tip_poses",
         lambda m: (
             tips.append(np.array([_um(p.position) for p in m.poses])),
-            tip_stamps.append(m.header.stamp.sec * 10**9 + m.header.stamp.nanosec),
+            tip_stamps.append(stamp_ns(m.header.stamp)),
         ),
         1000,
     )
