@@ -92,14 +92,27 @@ def test_paper_quick_adhesion_only_removes_gait_edges(paper_run):
 
 
 def test_core_quick(tmp_path, capsys):
-    rc = bench.main(
-        ["core", "--quick", "--output", str(tmp_path), "--json", str(tmp_path / "c.json")]
-    )
+    prof = tmp_path / "plan.prof"
+    args = ["core", "--quick", "--output", str(tmp_path), "--json", str(tmp_path / "c.json")]
+    rc = bench.main([*args, "--profile", str(prof)])
     text = capsys.readouterr().out
     assert rc == 0
-    for needle in ("nodes", "build: cold", "reload: second construction", "peak RSS", "query p50"):
+    for needle in (
+        "nodes",
+        "build: cold",
+        "reload: second construction",
+        "peak RSS",
+        "query p50",
+        "query p50 / A* search p50",
+        "p50 / A* p50",
+        "Profile of `Planner.plan`",
+    ):
         assert needle in text
     res = _load(tmp_path / "c.json")
+    # The profile covers Planner.plan: its entry point is the top function.
+    assert prof.stat().st_size > 0
+    assert "planner.py" in res["profile"][0]["function"]
+    assert res["profile"][0]["calls"] == len(res["queries"])
     assert res["reload"]["from_cache"] and not res["cold"]["from_cache"]
     assert all(r["agree"] for r in res["queries"])
     assert (tmp_path / "img" / "bench-core-query.png").stat().st_size > 1000

@@ -33,12 +33,14 @@ Exit status: 0 on success, 1 if any cost disagreement was found, 2 on bad argume
 from __future__ import annotations
 
 import argparse
+import cProfile
 import gc
 import itertools
 import json
 import math
 import os
 import platform
+import pstats
 import resource
 import shutil
 import subprocess
@@ -73,11 +75,13 @@ COST_TOL = 1e-9
 MIB = 1024.0**2
 
 # Targets of the core benchmark (docs/benchmarks.md).
-TARGET_BUILD_S = 60.0
+TARGET_BUILD_S = 7.0
 TARGET_RELOAD_S = 2.0
-TARGET_RSS_BYTES = 2 * 1024**3
-TARGET_P50_S = 0.100
-TARGET_P95_S = 1.0
+TARGET_RSS_BYTES = 1024**3
+TARGET_P50_S = 0.015
+TARGET_P95_S = 0.080
+#: ``Planner.plan`` p50 at most this many times the A* search's own p50 (same run, same pairs).
+TARGET_PLAN_OVER_SEARCH = 2.5
 # Time budgets of the paper benchmark (docs/benchmarks.md).
 BUDGET_FULL_S = 20 * 60.0
 BUDGET_QUICK_S = 2 * 60.0
@@ -460,6 +464,7 @@ def run_queries(
     *,
     networkx_solver: NetworkxAStar | None = None,
     label: str = "",
+    profiler: cProfile.Profile | None = None,
 ) -> list[QueryRecord]:
     """Plan every pair, then solve its query graph with A*, Dijkstra (and networkx).
 
@@ -471,6 +476,8 @@ def run_queries(
     progress : callable(str)
     networkx_solver : NetworkxAStar or None
         Built on ``planner.graph``; None skips networkx.
+    profiler : cProfile.Profile or None
+        Enabled around each ``Planner.plan`` call only (not around the solver comparison).
 
     Returns
     -------
@@ -495,7 +502,13 @@ def run_queries(
         # wider retry join when the first search found no path.
         connect_k = max(planner.connect_k, planner.connect_k_retry)
         try:
-            plan = planner.plan(req)
+            if profiler is not None:
+                profiler.enable()
+            try:
+                plan = planner.plan(req)
+            finally:
+                if profiler is not None:
+                    profiler.disable()
             connect_k = int(plan.stats["connect_k"])
             c_rot, c_gait, c_tot, n_gaits = (
                 plan.cost_rotation,
@@ -678,6 +691,41 @@ class CoreConfig:
     quick: bool = False
     output: Path | None = None
     json_path: Path | None = None
+    profile_path: Path | None = None
+
+
+#: Functions listed in the query-path profile (by cumulative time).
+PROFILE_TOP = 25
+
+
+def profile_summary(profiler: cProfile.Profile, top: int = PROFILE_TOP) -> list[dict]:
+    """The ``top`` functions of a profile by cumulative time, as records.
+
+    Returns
+    -------
+    list of dict
+        ``function`` (``module:line(name)``, paths shortened to the package), ``calls``,
+        ``own_s`` (time in the function itself) and ``cumulative_s`` [s].
+    """
+    stats = pstats.Stats(profiler)
+    rows = []
+    for (path, line, name), (_, ncalls, tottime, cumtime, _) in stats.stats.items():
+        short = path
+        for marker in ("/probe_planner/", "/probe_common/", "/probe_tools/", "/site-packages/"):
+            if marker in path:
+                start = path.rfind(marker) + 1
+                short = path[start + (len("site-packages/") if "site" in marker else 0) :]
+                break
+        rows.append(
+            {
+                "function": f"{short}:{line}({name})",
+                "calls": int(ncalls),
+                "own_s": float(tottime),
+                "cumulative_s": float(cumtime),
+            }
+        )
+    rows.sort(key=lambda r: -r["cumulative_s"])
+    return rows[:top]
 
 
 def run_core(cfg: CoreConfig, progress: Progress) -> dict:
@@ -716,10 +764,26 @@ def run_core(cfg: CoreConfig, progress: Progress) -> dict:
             progress("networkx: converting the graph")
             nx_solver = NetworkxAStar(planner.graph.adjacency, planner.graph.edge_src)
             progress(f"networkx: converted in {nx_solver.convert_s:.1f} s")
+        # The first search of a process loads the compiled A* kernel (numba's cache, or a
+        # compilation): a node pays it once, so it is timed apart from the queries.
+        t0 = time.perf_counter()
+        try:
+            planner.plan(PlanRequest(start_orientation=(0, 0, 0, 1), goal_orientation=(0, 0, 0, 1)))
+        except PlannerError:
+            pass  # only the kernel load matters here
+        first_query_s = time.perf_counter() - t0
+        progress(f"first query (loads the A* kernel): {first_query_s:.2f} s, not counted")
         rng = np.random.default_rng(cfg.seed)
         pairs = random_pairs(cfg.pairs, rng)
         progress(f"{cfg.pairs} seeded random pairs (seed {cfg.seed})")
-        records = run_queries(planner, pairs, progress, networkx_solver=nx_solver)
+        profiler = cProfile.Profile() if cfg.profile_path else None
+        records = run_queries(
+            planner, pairs, progress, networkx_solver=nx_solver, profiler=profiler
+        )
+        if profiler is not None:
+            Path(cfg.profile_path).parent.mkdir(parents=True, exist_ok=True)
+            profiler.dump_stats(str(cfg.profile_path))
+            progress(f"profile of Planner.plan written to {cfg.profile_path}")
         # VmHWM was reset before each construction: combine the spans.
         peak_planner = max(cold.peak_rss_bytes, warm.peak_rss_bytes, peak_before_nx)
         if nx_solver is None:
@@ -737,11 +801,13 @@ def run_core(cfg: CoreConfig, progress: Progress) -> dict:
         "cold": asdict(cold),
         "reload": asdict(warm),
         "cache_file_bytes": cache_bytes,
+        "first_query_s": first_query_s,
         # Peak RSS of the planner itself (networkx, which is not the product, excluded).
         "peak_rss_bytes": peak_planner,
         "peak_rss_all_bytes": peak_all,
         "networkx_convert_s": nx_solver.convert_s if nx_solver else None,
         "queries": [asdict(r) for r in records],
+        "profile": profile_summary(profiler) if profiler is not None else None,
     }
 
 
@@ -761,6 +827,7 @@ def format_core(res: dict) -> str:
     qb = _summary([r["query_build_s"] for r in q])
     agree = all(r["agree"] for r in q)
     rss = res["peak_rss_bytes"]
+    ratio = plan_t["p50"] / ours["p50"] if ours["p50"] > 0 else float("nan")
     lines = [
         f"**Graph**: {cfg['object_name']}, {cfg['sampling']}sampling, N = {cfg['generations']}, "
         f"n_c = {g['contacts']}, adhesion {'on' if cfg['adhesion'] else 'off'}: "
@@ -804,10 +871,26 @@ def format_core(res: dict) -> str:
         (
             "peak RSS (planner process)",
             f"{rss / MIB:.0f} MiB",
-            "≤ 2048 MiB",
+            f"≤ {TARGET_RSS_BYTES / MIB:.0f} MiB",
             _pass(rss <= TARGET_RSS_BYTES),
             "getrusage/VmHWM, before any networkx conversion",
         ),
+        (
+            "cache file",
+            f"{res['cache_file_bytes'] / MIB:.0f} MiB",
+            "",
+            "",
+            "uncompressed .npz: graph, node arrays, stability tables",
+        ),
+        (
+            "first query of the process",
+            f"{res['first_query_s']:.2f} s",
+            "",
+            "",
+            "loads the compiled A* kernel (numba cache); not in the query figures",
+        )
+        if "first_query_s" in res
+        else None,
         (
             "graph memory",
             f"{cold['graph_bytes'] / MIB:.0f} MiB",
@@ -829,7 +912,16 @@ def format_core(res: dict) -> str:
             _pass(plan_t["p95"] <= TARGET_P95_S),
             f"solved pairs only: {plan_ok['p95'] * 1e3:.0f} ms; max {plan_t['max'] * 1e3:.0f} ms",
         ),
+        (
+            "query p50 / A* search p50",
+            f"{ratio:.1f} ×",
+            f"≤ {TARGET_PLAN_OVER_SEARCH:g} ×",
+            _pass(ratio <= TARGET_PLAN_OVER_SEARCH),
+            f"`Planner.plan` {plan_t['p50'] * 1e3:.1f} ms over `astar` {ours['p50'] * 1e3:.1f} ms "
+            "(on the same pairs' query graphs)",
+        ),
     ]
+    rows = [r for r in rows if r is not None]
     lines += [_md_table(("figure", "measured", "target", "", "detail"), rows), ""]
     rows = [
         ("`Planner.plan` (whole query)", plan_t),
@@ -841,7 +933,7 @@ def format_core(res: dict) -> str:
         rows.append(("networkx A*", _summary([r["nx_s"] for r in q])))
     lines += [
         _md_table(
-            ("time per query", "p50 [ms]", "p95 [ms]", "mean [ms]", "max [ms]"),
+            ("time per query", "p50 [ms]", "p95 [ms]", "mean [ms]", "max [ms]", "p50 / A* p50"),
             [
                 (
                     n,
@@ -849,6 +941,7 @@ def format_core(res: dict) -> str:
                     f"{s['p95'] * 1e3:.1f}",
                     f"{s['avg'] * 1e3:.1f}",
                     f"{s['max'] * 1e3:.1f}",
+                    f"{s['p50'] / ours['p50']:.1f} ×" if ours["p50"] > 0 else "–",
                 )
                 for n, s in rows
             ],
@@ -870,6 +963,27 @@ def format_core(res: dict) -> str:
             "NO_PATH pairs: "
             + "; ".join(f"#{r['index']} ({r['message']})" for r in q if r["status"] == "NO_PATH")
         )
+    if res.get("profile"):
+        total = sum(r["plan_s"] for r in q)
+        lines += [
+            "",
+            f"Profile of `Planner.plan` over the {len(q)} pairs (cProfile, {total:.2f} s in all; "
+            f"the {len(res['profile'])} functions with the most cumulative time):",
+            "",
+            _md_table(
+                ("function", "calls", "own [ms]", "cumulative [ms]", "share"),
+                [
+                    (
+                        f"`{r['function']}`",
+                        r["calls"],
+                        f"{r['own_s'] * 1e3:.1f}",
+                        f"{r['cumulative_s'] * 1e3:.1f}",
+                        f"{100 * r['cumulative_s'] / total:.0f} %" if total > 0 else "–",
+                    )
+                    for r in res["profile"]
+                ],
+            ),
+        ]
     return "\n".join(lines)
 
 
@@ -889,8 +1003,10 @@ def plot_core(res: dict, img_dir: Path) -> Path:
     ax.set_yticks(range(1, len(series) + 1), [n for n, _ in series])
     for d, y in zip(data, range(1, len(series) + 1), strict=True):
         ax.plot(d, np.full(len(d), y) + np.linspace(-0.15, 0.15, len(d)), ".", alpha=0.5)
-    ax.axvline(TARGET_P50_S * 1e3, color="g", ls="--", label="p50 target 100 ms")
-    ax.axvline(TARGET_P95_S * 1e3, color="r", ls=":", label="p95 target 1 s")
+    ax.axvline(
+        TARGET_P50_S * 1e3, color="g", ls="--", label=f"p50 target {TARGET_P50_S * 1e3:g} ms"
+    )
+    ax.axvline(TARGET_P95_S * 1e3, color="r", ls=":", label=f"p95 target {TARGET_P95_S * 1e3:g} ms")
     ax.set_xscale("log")
     ax.set_xlabel("time per query [ms] (log)")
     g = res["graph"]
@@ -1496,6 +1612,7 @@ def _main_core(args: argparse.Namespace, argv: Sequence[str]) -> int:
         quick=quick,
         output=_output_dir(args.output, quick, "core"),
         json_path=args.json,
+        profile_path=args.profile,
     )
     res = run_core(cfg, clock)
     res["command"] = _command_line(argv)
@@ -1610,6 +1727,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="also time networkx A* (adds ~2.5 GiB RSS at paper scale)",
     )
     core.add_argument("--keep-cache", action="store_true")
+    core.add_argument(
+        "--profile",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="profile the Planner.plan calls with cProfile: stats to FILE (pstats), the "
+        "top functions in the report",
+    )
 
     paper = sub.add_parser("paper", help="the paper's Tables 1–4, sampling quality, solvers")
     paper.add_argument("--object-a", default="bracket", choices=names)
