@@ -57,6 +57,7 @@ import scipy.optimize
 import scipy.sparse as sp
 
 from probe_planner.core.errors import InvalidRequestError
+from probe_planner.core.parallel import map_chunks
 
 __all__ = [
     "FC_TOL",
@@ -250,7 +251,18 @@ def _face_data(edges: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.n
     return edge_dirs, face_normals
 
 
-def _candidates(p: np.ndarray, e: np.ndarray, n: np.ndarray, full: bool) -> np.ndarray:
+#: The constraint patterns of the candidates (module docstring), in the order they are
+#: stacked: the three line rotations, the (3, 1, 1) and the (2, 2, 1) families.
+PATTERNS = ("320", "311", "221")
+
+
+def _candidates(
+    p: np.ndarray,
+    e: np.ndarray,
+    n: np.ndarray,
+    full: bool = True,
+    patterns: tuple[str, ...] | None = None,
+) -> np.ndarray:
     """Candidate facet-normal twists ``(v, ω)`` of the wrench polytopes of T triples.
 
     Parameters
@@ -259,20 +271,25 @@ def _candidates(p: np.ndarray, e: np.ndarray, n: np.ndarray, full: bool) -> np.n
     full : bool
         False: only the cheap (3, 2, 0) and (3, 1, 1) patterns (a pre-filter: their minimum
         is an upper bound of epsilon); True: also the (2, 2, 1) patterns (exact).
+    patterns : tuple of str, optional
+        The patterns to stack, a subset of :data:`PATTERNS` (overrides ``full``); each
+        candidate is computed the same whatever else is stacked with it.
 
     Returns
     -------
     twists : (T, K, 6) unnormalised, one sign per candidate (callers use both signs).
     """
+    if patterns is None:
+        patterns = PATTERNS if full else PATTERNS[:2]
     T = p.shape[0]
     edge_dirs, face_normals = _face_data(e, n)  # (T,3,2S,3), (T,3,S+1,3)
     parts = []
     pairs = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
-    for a, b, _ in pairs:
+    for a, b, _ in pairs if "320" in patterns else ():
         # (3, 2, 0): rotation about the line through contacts a and b.
         r = p[:, b] - p[:, a]
         parts.append(np.concatenate([np.cross(p[:, a], r), r], axis=-1)[:, None, :])
-    for k1, k2, k3 in pairs:
+    for k1, k2, k3 in pairs if "311" in patterns else ():
         # (3, 1, 1): Q_k1 whole (z_k1 = 0, so v = p_k1 × ω) and one edge of each other
         # pyramid (z_k·d = ω·(r_k × d) = 0).
         r2 = p[:, k2] - p[:, k1]
@@ -282,7 +299,7 @@ def _candidates(p: np.ndarray, e: np.ndarray, n: np.ndarray, full: bool) -> np.n
         omega = np.cross(m2[:, :, None, :], m3[:, None, :, :]).reshape(T, -1, 3)
         v = np.cross(p[:, k1, None, :], omega)
         parts.append(np.concatenate([v, omega], axis=-1))
-    if full:
+    if "221" in patterns:
         for a, b, c in pairs:
             # (2, 2, 1): z_a ∥ nf_a, z_b ∥ nf_b (a 2-D family spanned by the line rotation
             # b1 and a particular twist b2), then z_c ⟂ one edge of Q_c.
@@ -314,9 +331,15 @@ def _edge_wrenches(p: np.ndarray, e: np.ndarray) -> np.ndarray:
 
 
 def _normalised_candidates(
-    p: np.ndarray, e: np.ndarray, n: np.ndarray, L: float, full: bool
+    p: np.ndarray,
+    e: np.ndarray,
+    n: np.ndarray,
+    L: float,
+    full: bool = True,
+    patterns: tuple[str, ...] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Unit candidates (scaled norm) and the support values of both signs, f_max = 1.
+    """Unit candidates (scaled norm) and the support values of both signs, f_max = 1
+    (``full``, ``patterns``: as in :func:`_candidates`).
 
     Returns
     -------
@@ -324,7 +347,7 @@ def _normalised_candidates(
         degenerate candidates); the candidate directions are ``+twists`` and ``-twists``.
     h_pos, h_neg : (T, K) ``h(±u)/f_max`` (``+inf`` for dropped candidates).
     """
-    u = _candidates(p, e, n, full)
+    u = _candidates(p, e, n, full, patterns)
     norm = np.sqrt(np.sum(u[..., :3] ** 2, axis=-1) + L * L * np.sum(u[..., 3:] ** 2, axis=-1))
     ok = norm > _DEGENERATE
     u = np.where(ok[..., None], u / np.where(ok, norm, 1.0)[..., None], 0.0)
@@ -348,21 +371,41 @@ def _prepare_triples(points, normals, mu, sides, name="points"):
     return p, n, friction_pyramid(n, mu, sides)
 
 
+#: The stages of the quality computation: the three line rotations alone rule out most
+#: triples that are not force closure (87 % of the bracket's 117 480 at n_c = 90), the
+#: (3, 1, 1) candidates most of the rest, and only the triples still alive pay for the
+#: (2, 2, 1) ones, the most numerous.
+_STAGES = (("320",), ("311",), ("221",))
+
+
+def _quality_chunk(p, n, e, L, f_max):
+    """Exact epsilon of each triple of one chunk, the candidates taken stage by stage.
+
+    Every candidate gives an upper bound of epsilon, and the minimum over all of them is
+    epsilon: a triple whose bound falls to FC_TOL·f_max at some stage is not force closure
+    whatever the later stages give, so it leaves; the others keep the minimum over all
+    stages, which is the minimum over the whole candidate set.
+    """
+    best = np.full(p.shape[0], np.inf)
+    alive = np.arange(p.shape[0])
+    for patterns in _STAGES:
+        if not alive.size:
+            break
+        _, hp, hn = _normalised_candidates(p[alive], e[alive], n[alive], L, patterns=patterns)
+        best[alive] = np.minimum(best[alive], f_max * np.minimum(hp.min(axis=1), hn.min(axis=1)))
+        alive = alive[best[alive] > FC_TOL * f_max]
+    return np.where(best > FC_TOL * f_max, best, 0.0)
+
+
 def _quality(p, n, e, L, f_max):
-    """Exact epsilon of each triple (chunked, with the cheap pre-filter)."""
+    """Exact epsilon of each triple (chunks of ``_CHUNK`` triples on the build's workers:
+    :mod:`probe_planner.core.parallel`; the same bits whatever their number)."""
     T = p.shape[0]
-    quality = np.zeros(T)
-    for s in range(0, T, _CHUNK):
-        sl = slice(s, min(s + _CHUNK, T))
-        # Pre-filter: the cheap candidates bound epsilon from above (exactly: each is a
-        # supporting half-space), which already rules out most non-closure triples.
-        _, hp, hn = _normalised_candidates(p[sl], e[sl], n[sl], L, full=False)
-        upper = f_max * np.minimum(hp.min(axis=1), hn.min(axis=1))
-        alive = np.flatnonzero(upper > FC_TOL * f_max) + s
-        if alive.size:
-            _, hp, hn = _normalised_candidates(p[alive], e[alive], n[alive], L, full=True)
-            quality[alive] = f_max * np.minimum(hp.min(axis=1), hn.min(axis=1))
-    return np.where(quality > FC_TOL * f_max, quality, 0.0)
+    bounds = [(s, min(s + _CHUNK, T)) for s in range(0, T, _CHUNK)]
+    parts = map_chunks(
+        lambda b: _quality_chunk(*(x[b[0] : b[1]] for x in (p, n, e)), L, f_max), bounds
+    )
+    return np.concatenate(parts) if parts else np.zeros(0)
 
 
 def force_closure(
