@@ -16,6 +16,7 @@ from probe_common import cones
 
 from probe_planner.core import accessibility
 from probe_planner.core.grasp_catalogue import PAIRS
+from probe_planner.core.parallel import map_chunks
 
 if TYPE_CHECKING:
     from probe_planner.core.cell_model import CellModel
@@ -67,7 +68,10 @@ def cones_free_static(
     ha = cell.collision_half_angles
     pts = cell.points_object
     off_diagonal = ~np.eye(n, dtype=bool)
-    for p, (ka, kb) in enumerate(PAIRS):
+
+    def pair(p: int) -> None:
+        # Each probe pair writes its own slice of ``free``: the six run on the build's threads.
+        ka, kb = PAIRS[p]
         need = np.broadcast_to(off_diagonal, (M, n, n))
         if acc is not None:
             need = need & acc[:, ka, :, None] & acc[:, kb, None, :]
@@ -79,6 +83,9 @@ def cones_free_static(
             free[m[sl], p, i[sl], j[sl]] = ~cones.cones_intersect(
                 d, cell.axes_world[ka], cell.axes_world[kb], ha[ka], ha[kb]
             )
+
+    # One orientation (a query) is too little work to hand to threads.
+    map_chunks(pair, range(len(PAIRS)), workers=1 if M == 1 else None)
     return free
 
 

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 from probe_planner.core.cell_model import CellModel, Progress, no_progress
 from probe_planner.core.eligibility import accessible_contacts, cones_free_static, eligible_grasps
 from probe_planner.core.grasp_catalogue import GraspCatalogue, make_grasp_catalogue
+from probe_planner.core.parallel import map_chunks
 from probe_planner.core.sampling import OrientationSet, sample_orientations
 from probe_planner.core.transitions import gait_pairs, rotation_feasible
 
@@ -116,8 +117,7 @@ def build_graph(
     t0 = time.perf_counter()
     acc = accessible_contacts(cell, R)
     free = cones_free_static(cell, R, acc)
-    elig = eligible_grasps(cell, cat, acc, free)
-    node_orient, node_grasp = np.nonzero(elig)
+    node_orient, node_grasp = _eligible_nodes(cell, cat, acc, free)
     progress(f"nodes: {len(node_orient)} eligible ({time.perf_counter() - t0:.2f} s)")
     G = len(cat)
     node_keys = node_orient.astype(np.int64) * G + node_grasp
@@ -125,7 +125,6 @@ def build_graph(
     # Rotation edges: candidates are grasps eligible at both ends of an adjacency.
     t0 = time.perf_counter()
     ei, ej = oset.edges[:, 0], oset.edges[:, 1]
-    rot_src, rot_dst, rot_cost = [], [], []
     n_edges = len(ei)
     # Nodes are sorted by (orientation, grasp): orient_start[o] is orientation o's first.
     orient_start = np.searchsorted(node_orient, np.arange(oset.n_orientations + 1))
@@ -135,24 +134,37 @@ def build_graph(
         np.cumsum(per_edge), np.arange(_CANDIDATE_CHUNK, per_edge.sum(), _CANDIDATE_CHUNK)
     )
     R_from = R[ei]
-    for lo, hi in itertools.pairwise([0, *np.unique(bounds + 1).tolist(), n_edges]):
-        if hi <= lo:
-            continue
-        e, src, dst = _common_nodes(node_keys, orient_start, G, ei, ej, lo, hi)
+    chunks = [
+        (lo, hi)
+        for lo, hi in itertools.pairwise([0, *np.unique(bounds + 1).tolist(), n_edges])
+        if hi > lo
+    ]
+
+    def rotation_chunk(chunk: tuple[int, int]):
+        e, src, dst = _common_nodes(node_keys, orient_start, G, ei, ej, *chunk)
         g = node_grasp[src]
         ok = rotation_feasible(cell, cat, R_from, oset.edge_axis_world, oset.edge_angle, e, g)
         e, src, dst = e[ok], src[ok].astype(np.int32), dst[ok].astype(np.int32)
-        rot_src.append(np.concatenate([src, dst]))
-        rot_dst.append(np.concatenate([dst, src]))
-        rot_cost.append(np.tile(oset.edge_angle[e], 2))
-        progress(f"rotation edges: {hi}/{n_edges} adjacencies checked")
-    rot_src = np.concatenate(rot_src) if rot_src else np.zeros(0, dtype=np.int32)
-    rot_dst = np.concatenate(rot_dst) if rot_dst else np.zeros(0, dtype=np.int32)
-    rot_cost = np.concatenate(rot_cost) if rot_cost else np.zeros(0)
-    progress(f"rotation edges: {len(rot_src)} ({time.perf_counter() - t0:.2f} s)")
+        return (
+            np.concatenate([src, dst]),
+            np.concatenate([dst, src]),
+            np.tile(oset.edge_angle[e], 2),
+        )
+
+    # Chunks run on the build's threads; their edges are stacked in chunk order.
+    done = map_chunks(rotation_chunk, chunks)
+    rot_src = np.concatenate([d[0] for d in done]) if done else np.zeros(0, dtype=np.int32)
+    rot_dst = np.concatenate([d[1] for d in done]) if done else np.zeros(0, dtype=np.int32)
+    rot_cost = np.concatenate([d[2] for d in done]) if done else np.zeros(0)
+    del done
+    progress(
+        f"rotation edges: {len(rot_src)} over {n_edges} adjacencies "
+        f"({time.perf_counter() - t0:.2f} s)"
+    )
 
     t0 = time.perf_counter()
-    gait_src, gait_dst = gait_pairs(cell, cat, node_orient, node_grasp, free)
+    gait_src, gait_dst = gait_pairs(cell, cat, node_orient, node_grasp, free, dtype=np.int32)
+    del free
     progress(f"gait edges: {len(gait_src)} ({time.perf_counter() - t0:.2f} s)")
 
     n_rot, n_gait = len(rot_src), len(gait_src)
@@ -185,6 +197,33 @@ def build_graph(
         edge_src=edge_src,
         stats=stats,
     )
+
+
+#: Orientations per block of the node-eligibility phase (bounds its (block, G) temporaries).
+_ELIGIBLE_BLOCK = 16
+
+
+def _eligible_nodes(cell, cat, acc, free):
+    """Node arrays (orientation, catalogue row) of every eligible grasp, sorted by
+    (orientation, grasp): blocks of orientations on the build's threads, so that no
+    (M, G) table is ever held whole.
+
+    Returns
+    -------
+    node_orient, node_grasp : ndarray of int32, shape (N,)
+    """
+    M = len(acc)
+    blocks = [(lo, min(lo + _ELIGIBLE_BLOCK, M)) for lo in range(0, M, _ELIGIBLE_BLOCK)]
+
+    def block(b: tuple[int, int]):
+        lo, hi = b
+        o, g = np.nonzero(eligible_grasps(cell, cat, acc[lo:hi], free[lo:hi]))
+        return (o + lo).astype(np.int32), g.astype(np.int32)
+
+    parts = map_chunks(block, blocks)
+    if not parts:
+        return np.zeros(0, dtype=np.int32), np.zeros(0, dtype=np.int32)
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _common_nodes(node_keys, orient_start, n_grasps, ei, ej, lo, hi):

@@ -740,13 +740,17 @@ def pulloff_table(
     rows = np.flatnonzero(table.is_fc)
     L = float(torque_scale)
     e_all = friction_pyramid(n, mu, sides)
-    for s in range(0, rows.size, chunk):
-        r = rows[s : s + chunk]
+
+    def rows_chunk(start: int) -> None:
+        # Each chunk writes its own rows of ``out``: the chunks run on the build's threads.
+        r = rows[start : start + chunk]
         tri = table.triples[r]
         twists, hp, hn = _normalised_candidates(p[tri], e_all[tri], n[tri], L, full=True)
         x = np.broadcast_to(x_all, (len(r), nc, 6))
         margin = _pulloff_margin(twists, f_max * hp, f_max * hn, x)
         out[r] = margin < -PULLOFF_TOL * f_max
+
+    map_chunks(rows_chunk, range(0, rows.size, chunk))
     out[np.arange(T)[:, None], table.triples] = False
     return out
 

@@ -26,6 +26,7 @@ from probe_common.probes import N_PROBES
 
 from probe_planner.core import accessibility
 from probe_planner.core.grasp_catalogue import PAIR_CODE, PAIRS
+from probe_planner.core.parallel import map_chunks
 
 if TYPE_CHECKING:
     from probe_planner.core.cell_model import CellModel
@@ -131,6 +132,7 @@ def gait_pairs(
     node_grasp: np.ndarray,
     free: np.ndarray,
     free_orient: np.ndarray | None = None,
+    dtype: type = np.int64,
 ) -> tuple[np.ndarray, np.ndarray]:
     """All gait edges among nodes that share an orientation.
 
@@ -142,33 +144,39 @@ def gait_pairs(
         Static cone separation, indexed by ``free_orient[node_orient]`` (or by
         ``node_orient`` when ``free_orient`` is None).
 
+    dtype : numpy integer type
+        Of the returned ids (the graph's build asks for int32: half the memory).
+
     Returns
     -------
-    src, dst : ndarray of int64, shape (E,)
+    src, dst : ndarray of ``dtype`` (int64 by default), shape (E,)
         Directed gait edges (node ids, positions in the input arrays).
 
     Gaits never leave an orientation, so the nodes are processed in runs of whole
     orientations of about ``_GAIT_CHUNK`` nodes: the intermediate arrays (a dozen per
     entry, and the candidate pairs of each group) then stay bounded whatever the graph's
-    size, and the result is the same.
+    size, and the result is the same. The runs go to the build's threads
+    (:func:`~probe_planner.core.parallel.map_chunks`) and are stacked in run order.
     """
     node_orient = np.asarray(node_orient, dtype=np.int64)
     node_grasp = np.asarray(node_grasp, dtype=np.int64)
     if len(node_orient) <= _GAIT_CHUNK:
-        return _gait_pairs_run(cell, cat, node_orient, node_grasp, free, free_orient)
+        src, dst = _gait_pairs_run(cell, cat, node_orient, node_grasp, free, free_orient)
+        return src.astype(dtype, copy=False), dst.astype(dtype, copy=False)
     order = np.argsort(node_orient, kind="stable")
     sorted_orient = node_orient[order]
     cuts = np.flatnonzero(np.r_[True, sorted_orient[1:] != sorted_orient[:-1]])
     # Run boundaries: the last orientation start at or before every multiple of the chunk.
     at = np.searchsorted(cuts, np.arange(0, len(order), _GAIT_CHUNK), side="right") - 1
     bounds = np.unique(cuts[at])
-    src_parts, dst_parts = [], []
-    for lo, hi in itertools.pairwise([*bounds.tolist(), len(order)]):
-        ids = order[lo:hi]
+
+    def run(span: tuple[int, int]):
+        ids = order[span[0] : span[1]]
         src, dst = _gait_pairs_run(cell, cat, node_orient[ids], node_grasp[ids], free, free_orient)
-        src_parts.append(ids[src])
-        dst_parts.append(ids[dst])
-    return np.concatenate(src_parts), np.concatenate(dst_parts)
+        return ids[src].astype(dtype, copy=False), ids[dst].astype(dtype, copy=False)
+
+    parts = map_chunks(run, list(itertools.pairwise([*bounds.tolist(), len(order)])))
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def _gait_pairs_run(cell, cat, node_orient, node_grasp, free, free_orient):
