@@ -59,17 +59,10 @@ def _write_objects(objects_dir: Path, outside_dir: Path) -> None:
     import trimesh
 
     box = trimesh.creation.box((200.0, 150.0, 100.0))
-    other = box.copy()
-    other.apply_translation((200.0, 150.0, 0.0))  # touches ``box`` along one edge only
     square = [(0, 0, 0), (100, 0, 0), (0, 100, 0), (100, 100, 0)]
-    # the -x and -y sides removed: a hole of six edges (hole filling only closes 3 or 4)
-    open_faces = (box.face_normals[:, 0] > -0.5) & (box.face_normals[:, 1] > -0.5)
     files = {
-        "open_box.stl": _mesh(box.vertices, box.faces[open_faces]),
-        # non-manifold: two closed boxes sharing one edge (four faces on it)
-        "two_boxes.stl": _mesh(
-            np.vstack([box.vertices, other.vertices]), np.vstack([box.faces, box.faces + 8])
-        ),
+        # open and flat: no volume to hold, whatever the repair
+        "open_sheet.stl": _mesh(square, [(0, 1, 2), (1, 3, 2)]),
         # degenerate: a closed tetrahedron whose four vertices are coplanar (zero volume)
         "flat_tet.stl": _mesh(square, [(0, 2, 1), (0, 1, 3), (0, 3, 2), (1, 2, 3)]),
         # every triangle of zero area
@@ -333,15 +326,11 @@ CASES = {
         "BAD_MESH",
         r"empty\.stl is empty \(0 bytes\)",
     ),
-    "open mesh": (
-        {"object_name": "open_box.stl"},
+    "open mesh without volume": (
+        {"object_name": "open_sheet.stl"},
         "BAD_MESH",
-        r"open_box\.stl is not watertight \(6 open or non-manifold edges\) and hole filling",
-    ),
-    "non-manifold mesh": (
-        {"object_name": "two_boxes.stl"},
-        "BAD_MESH",
-        r"two_boxes\.stl is not watertight \(1 open or non-manifold edges\)",
+        r"open_sheet\.stl is not watertight \(4 open or non-manifold edges\) and is "
+        r"degenerate: its convex hull has no volume",
     ),
     "zero-volume mesh": (
         {"object_name": "flat_tet.stl"},

@@ -229,16 +229,14 @@ def build_corpus() -> tuple[dict[str, bytes], list[Case]]:
         pattern=r"not a triangle mesh|no triangle",
     )
     keep = (box.face_normals[:, 0] > -0.5) & (box.face_normals[:, 1] > -0.5)
-    add(
-        "open.stl", _stl_binary(box.triangles[keep]), "BAD_MESH", pattern=r"not watertight \(6 open"
-    )
+    # Open surfaces are closed (a fan over the hole) or planned with a bounded centre of mass.
+    add("open.stl", _stl_binary(box.triangles[keep]), *ANY_PLAN_OR_NO_PATH)
     shifted = box.copy()
     shifted.apply_translation((300.0, 200.0, 0.0))  # shares one edge with the box
     add(
         "non_manifold.stl",
         _stl_binary(np.concatenate([box.triangles, shifted.triangles])),
-        "BAD_MESH",
-        pattern=r"not watertight",
+        *ANY_PLAN_OR_NO_PATH,
     )
     flat = np.array(
         [[[0, 0, 0], [100, 0, 0], [0, 100, 0]], [[0, 0, 0], [0, 100, 0], [100, 0, 0]]], float

@@ -5,12 +5,14 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import io
+import logging
 import re
 
 import numpy as np
 import pytest
 import trimesh
 
+from probe_planner.core.contacts import sample_contacts
 from probe_planner.core.errors import InvalidRequestError, MeshError
 from probe_planner.core.mesh import ObjectModel, load_object, scale_from_units
 from probe_planner.core.objects import bundled_object_names, bundled_object_path
@@ -207,13 +209,94 @@ def test_single_triangle_is_refused(tmp_path):
         load_object(_write(tmp_path, "tri.stl", tri))
 
 
-def test_open_box_is_refused(tmp_path):
+def test_open_box_is_closed_by_a_fan(tmp_path):
+    """Two adjacent sides missing (a hole of six edges, beyond trimesh's hole filling):
+    the loop is closed by a fan, the patch is marked, no contact lies on it."""
     box = _box()
     normals = box.face_normals
     keep = ~((normals[:, 2] > 0.5) | (normals[:, 0] > 0.5))  # two adjacent faces missing
     path = _write(tmp_path, "open.stl", trimesh.Trimesh(box.vertices, box.faces[keep]))
-    with pytest.raises(MeshError, match=r"not watertight \(6 open"):
-        load_object(path)
+    obj = load_object(path)
+    assert obj.closed and obj.mesh.is_watertight
+    assert any("with flat fans" in r and "6 open" in r for r in obj.repairs), obj.repairs
+    assert obj.synthetic_faces.sum() == 6  # one fan triangle per boundary edge
+    # The fan's apex (the loop's centroid) cuts the missing corner: less than the box.
+    assert 0.7 * 100.0 * 60.0 * 40.0 < obj.volume < 100.0 * 60.0 * 40.0
+    contacts = sample_contacts(obj, 44, np.random.default_rng(0))
+    assert contacts.n >= 10
+    # Every contact is on a real face, none on a patch, none on the missing sides.
+    assert not obj.synthetic_faces[contacts.face_index].any()
+    world = contacts.points + obj.center_mesh
+    assert np.all(world[:, 2] < 30.0 + 20.0 - 1e-6) and np.all(world[:, 0] < 550.0 - 1e-6)
+
+
+def test_scan_with_holes_fin_and_noise_is_closed(tmp_path):
+    """A scan-like surface: three holes, sub-µm noise and a non-manifold fin."""
+    rng = np.random.default_rng(1)
+    m = trimesh.creation.icosphere(4, radius=150.0)
+    m.apply_scale([1.3, 1.0, 0.7])
+    m.vertices += rng.normal(0.0, 0.1, m.vertices.shape)
+    keep = np.ones(len(m.faces), dtype=bool)
+    centres = m.triangles_center / np.linalg.norm(m.triangles_center, axis=1)[:, None]
+    for d in rng.normal(size=(3, 3)):
+        keep &= centres @ (d / np.linalg.norm(d)) < 0.93
+    scan = trimesh.Trimesh(m.vertices, m.faces[keep], process=False)
+    scan.remove_unreferenced_vertices()
+    e = scan.edges_unique[10]
+    tip = (scan.vertices[e[0]] + scan.vertices[e[1]]) / 2 + [0.0, 0.0, 40.0]
+    vertices = np.vstack([scan.vertices, tip])
+    faces = np.vstack([scan.faces, [[e[0], e[1], len(scan.vertices)]]])
+    obj = load_object(_write(tmp_path, "scan.stl", trimesh.Trimesh(vertices, faces, process=False)))
+    assert obj.closed
+    (note,) = obj.repairs
+    assert re.search(r"filled \d+ holes .* after removing \d+ faces on non-manifold edges", note)
+    contacts = sample_contacts(obj, 44, np.random.default_rng(0))
+    assert contacts.n >= 30
+    assert not obj.synthetic_faces[contacts.face_index].any()
+
+
+def test_open_surface_that_cannot_be_closed_keeps_a_bounded_centre(tmp_path):
+    """Two boxes sharing one edge: dropping the four faces on it leaves holes that meet
+    at a vertex, which a fan cannot close. The surface is planned as it is, with O at its
+    hull's centroid, and the repair says so."""
+    box = _box(offset=(0.0, 0.0, 0.0))
+    other = box.copy()
+    other.apply_translation((100.0, 60.0, 0.0))
+    mesh = trimesh.Trimesh(
+        np.vstack([box.vertices, other.vertices]), np.vstack([box.faces, box.faces + 8])
+    )
+    obj = load_object(_write(tmp_path, "two.stl", mesh))
+    assert not obj.closed
+    (note,) = obj.repairs
+    assert "centre of mass assumed at the convex hull's centroid" in note
+    hull = trimesh.Trimesh(np.vstack([box.vertices, other.vertices])).convex_hull
+    assert np.allclose(obj.center_mesh, hull.center_mass)
+    assert obj.volume == pytest.approx(hull.volume)
+    contacts = sample_contacts(obj, 44, np.random.default_rng(0))
+    assert contacts.n >= 10
+
+
+def test_open_flat_surface_is_refused(tmp_path):
+    square = trimesh.Trimesh(
+        [[0, 0, 0], [100.0, 0, 0], [0, 100.0, 0], [100.0, 100.0, 0]], [[0, 1, 2], [1, 3, 2]]
+    )
+    with pytest.raises(MeshError, match=r"not watertight \(4 open .* convex hull has no volume"):
+        load_object(_write(tmp_path, "sheet.stl", square))
+
+
+def test_ply_with_a_missing_texture_loads_without_noise(tmp_path, capfd, caplog):
+    """trimesh would log a traceback for the missing texture file: the header line goes."""
+    box = _box()
+    data = box.export(file_type="ply", encoding="ascii")
+    data = data.replace(b"format ascii 1.0\n", b"format ascii 1.0\ncomment TextureFile gone.png\n")
+    path = tmp_path / "textured.ply"
+    path.write_bytes(data)
+    with caplog.at_level(logging.DEBUG, logger="trimesh"):
+        obj = load_object(path)
+    assert obj.volume == pytest.approx(100.0 * 60.0 * 40.0)
+    _, err = capfd.readouterr()
+    assert "Traceback" not in err and "unable to load image" not in err
+    assert not [r for r in caplog.records if r.exc_info or "image" in r.getMessage()]
 
 
 def test_nan_vertex(tmp_path):

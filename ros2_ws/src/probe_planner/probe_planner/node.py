@@ -200,6 +200,8 @@ class PlannerNode(Node):
             response.message = (
                 f"{len(plan.steps)} steps ({plan.n_gaits} gaits), cost {plan.cost_total:.4f} rad"
             )
+            for repair in plan.mesh_repairs:
+                response.message += f"; mesh: {repair}"
             if overrides.execute:
                 self._execute_pub.publish(plan_msg)
                 response.message += f"; sent to {self._execute_pub.topic_name}"

@@ -295,6 +295,7 @@ def sample_contacts(
         min_flat_width=2.0 * clearance,
         support_tol=SUPPORT_TOL_FRACTION * radius,
         plane_tol=PLANE_TOL_FRACTION * radius,
+        excluded_faces=obj.synthetic_faces,
     )
     cand = _candidates(mesh, regions, spacing, clearance, rng)
     chosen = _select(cand, regions, n_target, spacing, share)
@@ -448,6 +449,7 @@ def analyse_surface(
     min_flat_width: float,
     support_tol: float,
     plane_tol: float,
+    excluded_faces: np.ndarray | None = None,
 ) -> SurfaceRegions:
     """Find the supporting faces, group them into flat and curved regions.
 
@@ -462,6 +464,9 @@ def analyse_surface(
         (facets of tessellated curves) count as curved.
     support_tol, plane_tol : float
         Tangent-plane and flatness tolerances [µm].
+    excluded_faces : ndarray of bool, shape (n_f,), optional
+        Faces that are not real surface (hole patches of a repaired scan): they hold no
+        contact, and the edges between them and real faces are clearance edges.
 
     Returns
     -------
@@ -514,6 +519,8 @@ def analyse_surface(
     # The plane through a group's highest vertex, with the group normal, must support.
     group_supports = support_function(group_normal, hull) - top <= support_tol
     supporting = group_supports[group]
+    if excluded_faces is not None:
+        supporting = supporting & ~np.asarray(excluded_faces, dtype=bool)
 
     group_area = np.bincount(group, face_area, n_groups)
     face_perimeter = np.linalg.norm(
@@ -525,7 +532,7 @@ def analyse_surface(
     )
     width = 2.0 * group_area / np.where(perimeter > 0, perimeter, np.inf)
     flat_group = group_supports & (width >= min_flat_width) & (group_area > 0)
-    is_flat_face = flat_group[group]
+    is_flat_face = flat_group[group] & supporting
 
     # Curved regions: the other supporting faces, joined across non-sharp edges.
     curved_face = supporting & ~is_flat_face

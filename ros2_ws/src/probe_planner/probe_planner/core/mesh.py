@@ -10,11 +10,13 @@ The loader validates at the boundary and raises :class:`~probe_planner.core.erro
 with a one-line message naming the file and the problem: missing file, file too big,
 unsupported extension, not a triangle mesh (a point cloud, lines), empty, too many faces,
 non-finite vertices, several separate bodies (unless ``body`` picks one), degenerate (zero
-area or volume), open surfaces that one round of hole filling cannot close, and a size
+area or volume, or an open surface whose convex hull has no volume), and a size
 implausible for the cell (:data:`EXTENT_RANGE`; the message suggests the units that would
 make it plausible). Inconsistent winding and inverted normals are repaired (and listed in
 :attr:`ObjectModel.repairs`), because the centre of mass and the outward contact normals
-need a closed, outward-oriented surface.
+need a closed, outward-oriented surface. An open surface (a scan) is closed by
+:mod:`probe_planner.core.mesh_repair`, or kept open with its centre of mass bounded by its
+convex hull; :attr:`ObjectModel.repairs` says which.
 
 Bodies: the file's triangles are split into pieces that share no vertex. A closed piece
 lying inside another is a cavity of it (a hollow part is one body); every other piece is
@@ -38,6 +40,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
 from probe_planner.core.errors import InvalidRequestError, MeshError
+from probe_planner.core.mesh_repair import close_surface, count_open_edges
 
 #: File extensions :func:`load_object` accepts (lower case, with the dot).
 MESH_EXTENSIONS = (".stl", ".obj", ".ply")
@@ -161,6 +164,13 @@ class ObjectModel:
         Which body of a multi-body file this is (1 = largest), None for a single-body file.
     n_bodies : int
         Number of separate bodies in the file.
+    closed : bool
+        The surface is closed (watertight), as read or after filling its holes. False for
+        an open surface the loader could not close (docs/objects-and-contacts.md, "Open
+        meshes"): O is then the centroid of its convex hull, which bounds the true centre
+        of mass, and :attr:`volume` is the hull's volume (an upper bound).
+    synthetic_faces : ndarray of bool, shape (n_f,)
+        Faces added by hole filling: not real surface, so no contact lies on them.
     """
 
     name: str
@@ -174,11 +184,21 @@ class ObjectModel:
     file_sha256: str = ""
     body: int | None = None
     n_bodies: int = 1
+    closed: bool = True
+    synthetic_faces: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         center = np.array(self.center_mesh, dtype=np.float64).reshape(3)
         center.flags.writeable = False
         object.__setattr__(self, "center_mesh", center)
+        n_f = len(self.mesh.faces)
+        synthetic = (
+            np.zeros(n_f, dtype=bool)
+            if self.synthetic_faces is None
+            else np.array(self.synthetic_faces, dtype=bool).reshape(n_f)
+        )
+        synthetic.flags.writeable = False
+        object.__setattr__(self, "synthetic_faces", synthetic)
 
     @property
     def vertices(self) -> np.ndarray:
@@ -214,8 +234,8 @@ class ObjectModel:
 
     @property
     def volume(self) -> float:
-        """Enclosed volume [µm³]."""
-        return float(self.mesh.volume)
+        """Enclosed volume [µm³]; for an open surface the convex hull's (an upper bound)."""
+        return float(self.mesh.volume if self.closed else self.mesh.convex_hull.volume)
 
     @property
     def area(self) -> float:
@@ -264,6 +284,28 @@ def _normalise_obj(data: bytes) -> bytes:
     point cloud. Neither whitespace carries meaning in OBJ.
     """
     return re.sub(rb"(?m)^[ \t]+", b"", data).replace(b"\t", b" ")
+
+
+def _hull_volume(mesh: trimesh.Trimesh) -> float:
+    """Volume of the convex hull [µm³]; 0 for a flat or collapsed vertex set."""
+    try:
+        return float(mesh.convex_hull.volume)
+    except Exception:  # qhull refuses coplanar input
+        return 0.0
+
+
+def _strip_ply_textures(data: bytes) -> bytes:
+    """PLY bytes without ``comment TextureFile`` lines in the header.
+
+    trimesh tries to open a PLY's texture file and, with no resolver (we load from bytes
+    so a file cannot pull in others), logs a traceback on stderr before our own message.
+    A texture carries no geometry.
+    """
+    end = data.find(b"end_header")
+    if end < 0:
+        return data
+    header = re.sub(rb"(?im)^comment[ \t]+TextureFile[^\n]*\n", b"", data[:end])
+    return header + data[end:]
 
 
 def _read_checked(path: pathlib.Path, max_bytes: int) -> bytes:
@@ -543,7 +585,13 @@ def load_object(
     path = pathlib.Path(path).expanduser().absolute()
     data = _read_checked(path, max_bytes)
     ext = path.suffix.lower()
-    text = _normalise_obj(data) if ext == ".obj" else data
+    text = (
+        _normalise_obj(data)
+        if ext == ".obj"
+        else _strip_ply_textures(data)
+        if ext == ".ply"
+        else data
+    )
 
     # Garbage decodes to NaN, inf and overflowing floats: they are refused below with a
     # message, so numpy's floating-point warnings would only add noise (errstate is
@@ -624,30 +672,36 @@ def _object_from_trimesh(
     repairs: list[str] = []
     if n_bodies > 1:
         repairs.append(f"kept body {body} of {n_bodies}")
+    closed = True
+    synthetic = np.zeros(len(mesh.faces), dtype=bool)
     if not mesh.is_watertight:
-        # The centre of mass and the inside/outside tests need a closed surface.
-        n_open = _count_open_edges(mesh)
-        trimesh.repair.fill_holes(mesh)
-        if not mesh.is_watertight:
+        # A scanned part is rarely closed: close it, or bound its centre of mass
+        # (core.mesh_repair); a part without volume is refused below.
+        if not _hull_volume(mesh) > _REL_MIN_VOLUME * extent**3:
             raise MeshError(
-                f"mesh file {path} is not watertight ({n_open} open or non-manifold edges) "
-                "and hole filling did not close it; the centre of mass needs a closed surface"
+                f"mesh file {path} is not watertight ({count_open_edges(mesh)} open or "
+                "non-manifold edges) and is degenerate: its convex hull has no volume"
             )
-        repairs.append(f"filled holes ({n_open} open edges)")
-    if not mesh.is_winding_consistent:
+        n_kept = len(mesh.faces)
+        surface = close_surface(mesh)
+        mesh, synthetic, closed = surface.mesh, surface.synthetic, surface.closed
+        repairs.extend(surface.notes)
+        if len(cavity) > n_kept or len(mesh.faces) < n_kept:
+            cavity = np.zeros(0, dtype=bool)  # faces were dropped: every piece is outer
+    if closed and not mesh.is_winding_consistent:
         trimesh.repair.fix_winding(mesh)
         repairs.append("fixed inconsistent winding")
-    if _orient_outward(mesh, cavity):
+    if closed and _orient_outward(mesh, cavity):
         repairs.append("fixed inverted normals")
 
-    volume = float(mesh.volume)
+    volume = float(mesh.volume if closed else mesh.convex_hull.volume)
     if not volume > _REL_MIN_VOLUME * extent**3:
         raise MeshError(
             f"mesh file {path} is degenerate: enclosed volume {volume:.3g} µm³ is zero "
             f"for a bounding box of {extent:.3g} µm"
         )
 
-    center = np.array(mesh.center_mass, dtype=np.float64)
+    center = np.array(mesh.center_mass if closed else surface.center, dtype=np.float64)
     if not np.all(np.isfinite(center)):
         raise MeshError(f"mesh file {path}: centre of mass is not finite")
     obj_mesh = trimesh.Trimesh(
@@ -676,10 +730,6 @@ def _object_from_trimesh(
         file_sha256=file_sha256,
         body=body if n_bodies > 1 else None,
         n_bodies=n_bodies,
+        closed=closed,
+        synthetic_faces=synthetic,
     )
-
-
-def _count_open_edges(mesh: trimesh.Trimesh) -> int:
-    """Edges not shared by exactly two faces (open boundary or non-manifold)."""
-    counts = np.unique(mesh.edges_unique_inverse, return_counts=True)[1]
-    return int(np.count_nonzero(counts != 2))

@@ -193,6 +193,10 @@ class Plan:
     steps : tuple of Step
     mesh_sha256 : str
         SHA-256 (hex) of the mesh file's bytes; "" when unknown.
+    mesh_repairs : tuple of str
+        What the loader repaired or assumed about the mesh (``ObjectModel.repairs``: a
+        filled hole, an open surface planned with its centre of mass bounded); JSON
+        ``object.repairs``.
     stats : dict
         Planning statistics (time, nodes expanded, graph sizes).
     """
@@ -213,6 +217,7 @@ class Plan:
     goal_position: Vec3
     steps: tuple[Step, ...]
     mesh_sha256: str = ""
+    mesh_repairs: tuple[str, ...] = ()
     stats: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
@@ -265,6 +270,8 @@ class Plan:
         ]
         if "planning_time_s" in self.stats:
             lines.append(f"  planning time: {self.stats['planning_time_s'] * 1e3:.1f} ms")
+        for repair in self.mesh_repairs:
+            lines.append(f"  mesh: {repair}")
         lines.append(f"  start grasp {self.start_grasp.to_list()}")
         for i, s in enumerate(self.steps, 1):
             if s.kind is StepKind.ROTATE:
@@ -350,6 +357,7 @@ def plan_to_dict(plan: Plan) -> dict:
             "mesh": plan.mesh,
             "mesh_sha256": plan.mesh_sha256,
             "center": list(plan.center_mesh),
+            "repairs": list(plan.mesh_repairs),
         },
         "params": {
             **{name: getattr(p, name) for name in DOCUMENT_PARAMS},
@@ -474,6 +482,7 @@ def plan_from_dict(doc: dict) -> Plan:
             goal_position=_vec3(doc["goal"]["position"], "goal.position"),
             steps=tuple(_step_from_dict(s, i) for i, s in enumerate(doc["steps"])),
             mesh_sha256=str(doc["object"].get("mesh_sha256", "")),
+            mesh_repairs=tuple(str(r) for r in doc["object"].get("repairs", ())),
             stats=dict(doc.get("stats", {})),
         )
     except KeyError as exc:

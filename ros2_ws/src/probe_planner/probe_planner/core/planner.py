@@ -502,6 +502,7 @@ class Planner:
             object_name=self.obj.name,
             mesh=self.obj.resource,
             mesh_sha256=self.obj.file_sha256,
+            mesh_repairs=tuple(self.obj.repairs),
             center_mesh=tuple(float(v) for v in self.obj.center_mesh),
             params=self.params,
             probe_axes_world=self.probes.axes_world,
