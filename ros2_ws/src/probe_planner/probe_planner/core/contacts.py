@@ -83,6 +83,12 @@ DEFAULT_FLAT_TOLERANCE = math.radians(0.5)
 DEFAULT_SHARP_ANGLE = math.radians(20.0)
 #: Default largest share of ``n_target`` one region may take while others can still grow.
 DEFAULT_MAX_REGION_SHARE = 0.25
+#: Narrow regions (rims of thin plates, narrow faces): a region narrower than twice the
+#: edge clearance keeps this fraction of its width as its own clearance, so its centre
+#: line still holds points ...
+NARROW_CLEARANCE_FRACTION = 0.4
+#: ... but never less than this fraction of the edge clearance (0.01 R by default).
+MIN_CLEARANCE_FRACTION = 0.25
 #: Tangent-plane tolerance, as a fraction of the object radius.
 SUPPORT_TOL_FRACTION = 1e-5
 #: Flatness tolerance of a flat region, as a fraction of the object radius.
@@ -205,6 +211,7 @@ class SurfaceRegions:
     region_offset: np.ndarray  # (n_r,): supporting-plane offset n·x = d (flat only)
     region_area: np.ndarray  # (n_r,) [µm²]
     clearance_edges: np.ndarray  # (n_e, 2, 3) segments [µm]
+    region_width: np.ndarray | None = None  # (n_r,) 2·area/perimeter [µm]
 
 
 def sample_contacts(
@@ -542,6 +549,13 @@ def analyse_surface(
     n_curved, curved = _components(n_faces, adjacency[curved_link])
     curved = np.where(curved_face, curved, -1)
     curved_area = np.bincount(curved[curved_face], face_area[curved_face], n_curved)
+    same_curved = curved_face[adjacency[:, 0]] & (
+        curved[adjacency[:, 0]] == curved[adjacency[:, 1]]
+    )
+    curved_perimeter = np.bincount(
+        curved[curved_face], face_perimeter[curved_face], n_curved
+    ) - 2.0 * np.bincount(curved[adjacency[same_curved, 0]], edge_length[same_curved], n_curved)
+    curved_width = 2.0 * curved_area / np.where(curved_perimeter > 0, curved_perimeter, np.inf)
     curved_sum = np.stack(
         [
             np.bincount(
@@ -592,6 +606,7 @@ def analyse_surface(
         region_offset=np.concatenate([flat_offset, np.full(len(curved_ids), np.nan)]),
         region_area=np.concatenate([group_area[flat_ids], curved_area[curved_ids]]),
         clearance_edges=segments.reshape(-1, 2, 3),
+        region_width=np.concatenate([width[flat_ids], curved_width[curved_ids]]),
     )
 
 
@@ -628,6 +643,7 @@ def _candidates(
     n_regions = len(regions.region_area)
     usable = np.zeros(n_regions)
     for r, faces in enumerate(_group_lists(regions.face_region, n_regions)):
+        clear_r = region_clearance(regions, r, clearance)
         if regions.region_flat[r]:
             # Grid of step min_spacing; regions narrower than the grid (chamfer strips)
             # get a finer grid only when no coarse grid point clears the edges.
@@ -639,7 +655,7 @@ def _candidates(
                     regions.region_offset[r],
                     spacing / refine,
                 )
-                keep = _far_from_segments(p, regions.clearance_edges, clearance)
+                keep = _far_from_segments(p, regions.clearance_edges, clear_r)
                 if keep.any():
                     break
             n = np.broadcast_to(regions.region_normal[r], p.shape)
@@ -655,7 +671,7 @@ def _candidates(
             p, f = _random_on_faces(tri[faces], area, k, rng)
             n = face_normals[faces[f]]
             cell = area.sum() / k
-            keep = _far_from_segments(p, regions.clearance_edges, clearance)
+            keep = _far_from_segments(p, regions.clearance_edges, clear_r)
         usable[r] = cell * np.count_nonzero(keep)
         pts.append(p[keep])
         nrm.append(n[keep])
@@ -670,6 +686,26 @@ def _candidates(
         face=np.concatenate(fcs),
         region=np.concatenate(reg),
         usable_area=usable,
+    )
+
+
+def region_clearance(regions: SurfaceRegions, r: int, clearance: float) -> float:
+    """Edge clearance of region ``r`` [µm].
+
+    The clearance keeps contacts where the normal is well defined, away from edges. A
+    region narrower than twice the clearance (the rim of a plate thinner than that, a
+    narrow face) would keep no point at all, although a probe can touch its middle: it
+    keeps :data:`NARROW_CLEARANCE_FRACTION` of its width ``w = 2·area/perimeter`` instead,
+    never less than :data:`MIN_CLEARANCE_FRACTION` of the clearance. Wider regions keep
+    the clearance unchanged.
+    """
+    if regions.region_width is None:
+        return clearance
+    width = float(regions.region_width[r])
+    if not width < 2.0 * clearance:
+        return clearance
+    return min(
+        clearance, max(MIN_CLEARANCE_FRACTION * clearance, NARROW_CLEARANCE_FRACTION * width)
     )
 
 

@@ -73,9 +73,9 @@ def count_open_edges(mesh: trimesh.Trimesh) -> int:
 def _edge_counts(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Directed edges (3 n_f, 2), their undirected key's id, and the count per key."""
     directed = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    _, inverse, counts = np.unique(
-        np.sort(directed, axis=1), axis=0, return_inverse=True, return_counts=True
-    )
+    lo, hi = directed.min(axis=1), directed.max(axis=1)
+    key = lo * (int(faces.max(initial=0)) + 1) + hi  # one integer per undirected edge
+    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
     return directed, inverse.reshape(-1), counts
 
 
