@@ -290,15 +290,18 @@ def diagnose(planner: Planner, request: PlanRequest, error: NoPathError) -> NoPa
     in_base = reached[reached < n_base]
     orient = np.unique(g.node_orient[in_base])
     candidates = [np.asarray(planner.oset.quaternions)[orient]]
-    if np.any(reached >= n_base):
-        candidates.append(q_s[None, :])
-    quats = np.concatenate(candidates)
+    # Temporary nodes: the start layer and the local patch (one orientation per layer).
+    temp = reached[reached >= n_base]
+    _, first = np.unique(query.node_orient_key[temp], return_index=True)
+    if len(temp):
+        candidates.append(np.array([query.node_quat(int(temp[i])) for i in first]))
+    quats = np.concatenate(candidates).reshape(-1, 4)
     angles = geodesic_angle(quats, q_g[None, :])
     best = int(np.argmin(angles))
     if best < len(orient):
         at = in_base[g.node_orient[in_base] == orient[best]][0]
     else:
-        at = reached[reached >= n_base][0]
+        at = temp[first[best - len(orient)]]
     grasp = tuple(int(c) for c in cat.contacts[int(query.node_grasp[at])])
     reach = {
         "goal_targets": len(np.unique(qg.targets)),

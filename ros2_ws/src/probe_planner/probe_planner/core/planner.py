@@ -23,13 +23,14 @@ import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 from probe_common.probes import ProbeSet
 from probe_common.rotations import angle_between, nearest_orientations
+from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.transform import Rotation
 
 from probe_planner.core import diagnosis, eligibility, stability, transitions
@@ -101,6 +102,8 @@ class _Query:
     node_grasp: np.ndarray  # catalogue row of every node of the query graph
     node_orient_key: np.ndarray  # orientation id (sampled index, or M for the start)
     super_source: int  # node id of the super-source (-1 when there is none)
+    # Per target index: the temporary nodes a target's terminal move runs through.
+    target_tails: dict = field(default_factory=dict)
 
 
 class Planner:
@@ -123,6 +126,10 @@ class Planner:
         goal outside the sampled ball can have its 12 nearest samples all in a small
         component; the wider join finds the paths through the rest (docs/planning.md).
         Found plans are unchanged: the retry only runs where the first search failed.
+    patch_k, patch_fractions : int, tuple of float
+        The retry also refines the join locally (:meth:`build_query`, ``refine``): for
+        each of the ``patch_k`` samples nearest the start and the goal, temporary
+        orientations at these fractions of the way to it. 0: no refinement.
     """
 
     def __init__(
@@ -136,12 +143,16 @@ class Planner:
         connect_k: int = 12,
         connect_k_retry: int = 40,
         contacts: ContactSet | None = None,
+        patch_k: int = 6,
+        patch_fractions: tuple[float, ...] = (1 / 3, 2 / 3),
     ) -> None:
         self.obj = obj
         self.probes = probes
         self.params = params or PlannerParams()
         self.connect_k = int(connect_k)
         self.connect_k_retry = int(connect_k_retry)
+        self.patch_k = int(patch_k)
+        self.patch_fractions = tuple(float(f) for f in patch_fractions)
         t0 = time.perf_counter()
         if contacts is None:
             # The contact sampler's seed is a parameter, so the cached graph is reproducible.
@@ -291,29 +302,158 @@ class Planner:
         )
         return adjacency, esrc
 
+    def _patch(self, q_s: np.ndarray, q_g: np.ndarray) -> np.ndarray:
+        """Orientations of the local refinement around the start and the goal, shape (P, 4).
+
+        For each of the ``patch_k`` samples nearest the start (the goal), the points at
+        the fractions :attr:`patch_fractions` of the way from the start (goal) to it:
+        places between the query's ends and the graph where a gait can change the grasp
+        (a goal 13° from a reachable node is joined through one at 4–9°).
+        """
+        out = []
+        for q in (q_s, q_g):
+            near, _ = nearest_orientations(q, self.oset.quaternions, self.patch_k)
+            ends = Rotation.from_quat(self.oset.quaternions[near])
+            here = Rotation.from_quat(q)
+            delta = (ends * here.inv()).as_rotvec()  # world-frame rotation to each sample
+            for f in self.patch_fractions:
+                out.append((Rotation.from_rotvec(f * delta) * here).as_quat())
+        return np.concatenate(out).reshape(-1, 4)
+
+    def _joins(self, R_from, R_to, rows_from, rows_to):
+        """Checked rotations of the grasps common to both ends of each pair.
+
+        Parameters
+        ----------
+        R_from, R_to : ndarray, shape (P, 3, 3)
+        rows_from, rows_to : list of P sorted int arrays
+            Catalogue rows eligible at each end.
+
+        Returns
+        -------
+        pair, row : ndarray of int64, shape (m,)
+            The feasible (pair, catalogue row) combinations.
+        angle : ndarray, shape (P,)
+            Rotation angle of each pair [rad].
+        """
+        axes, angles = self._rotations_between(R_from, R_to)
+        e_list, g_list = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+        for e in range(len(rows_from)):
+            common = np.intersect1d(rows_from[e], rows_to[e], assume_unique=True)
+            e_list.append(np.full(len(common), e, dtype=np.int64))
+            g_list.append(common.astype(np.int64))
+        e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
+        ok = transitions.rotation_feasible(
+            self.cell, self.catalogue, R_from, axes, angles, e_arr, g_arr
+        )
+        return e_arr[ok], g_arr[ok], angles
+
+    def _patch_targets(
+        self,
+        goal_layers,
+        offset,
+        sizes,
+        temp_rows,
+        temp_R,
+        temp_id,
+        near,
+        src_parts,
+        dst_parts,
+        cost_parts,
+        direct_ids,
+        direct_cost,
+    ):
+        """Targets through the goal's patch: (node ids, terminal costs, tails).
+
+        ``src_parts``/``dst_parts``/``cost_parts`` hold the temporary edges built so far
+        (gaits and rotations among temporary layers); the ones inside the goal's patch,
+        reversed, and the patch's direct rotations into the goal give the cheapest cost
+        to the goal of every patch node (scipy's Dijkstra from a virtual goal node).
+        """
+        g = self.graph
+        lo = int(offset[goal_layers[0]])
+        hi = int(offset[goal_layers[-1]] + sizes[goal_layers[-1]])
+        n_p = hi - lo
+        src = np.concatenate(src_parts)
+        dst = np.concatenate(dst_parts)
+        cost = np.concatenate(cost_parts)
+        inside = (src >= lo) & (src < hi) & (dst >= lo) & (dst < hi)
+        into = (direct_ids >= lo) & (direct_ids < hi)
+        goal = n_p  # the virtual goal node
+        rev = sp.csr_matrix(
+            (
+                np.concatenate([cost[inside], direct_cost[into]]),
+                (
+                    np.concatenate([dst[inside] - lo, np.full(int(into.sum()), goal)]),
+                    np.concatenate([src[inside] - lo, direct_ids[into] - lo]),
+                ),
+            ),
+            shape=(n_p + 1, n_p + 1),
+        )
+        ctg, pred = dijkstra(rev, directed=True, indices=goal, return_predecessors=True)
+        ids, costs, tails = [], [], []
+        for j in goal_layers:
+            rows_j = temp_rows[j]
+            if len(rows_j) == 0:
+                continue
+            here = ctg[offset[j] - lo : offset[j] - lo + len(rows_j)]
+            if not np.isfinite(here).any():
+                continue
+            useful = rows_j[np.isfinite(here)]
+            k = len(near[j])
+            e, rows, angles = self._joins(
+                self.oset.matrices[near[j]],
+                np.broadcast_to(temp_R[j], (k, 3, 3)),
+                [self._grasps_at(int(o)) for o in near[j]],
+                [useful] * k,
+            )
+            entry = temp_id(np.full(len(e), j), rows)
+            ids.append(g.node_id(near[j][e], rows))
+            costs.append(angles[e] + ctg[entry - lo])
+            for v in (entry - lo).tolist():
+                tail = []
+                while v != goal and v >= 0:
+                    tail.append(v + lo)
+                    v = int(pred[v])
+                tails.append(tuple(tail))
+        if not ids:
+            return np.zeros(0, np.int64), np.zeros(0), []
+        return np.concatenate(ids), np.concatenate(costs), tails
+
     def build_query(
         self,
         request: PlanRequest,
         *,
         reuse_buffers: bool = False,
         connect_k: int | None = None,
+        refine: bool | None = None,
     ) -> _Query:
         """The explicit query graph of a request (exposed for tests and benchmarks).
 
         With ``reuse_buffers`` the returned graph shares buffers with the planner and is
         valid only until the next query (what :meth:`plan` uses). ``connect_k`` overrides
-        the number of nearest samples the start and the goal are joined to.
+        the number of nearest samples the start and the goal are joined to. ``refine``
+        adds the local patch (:meth:`_patch`: temporary orientations between the query's
+        ends and their nearest samples, each with its eligible grasps and their gaits,
+        joined by checked rotations to the start, the goal, each other and their own
+        nearest samples); by default it comes with the wider join (``connect_k`` above
+        the planner's), so the retry's graph is rebuilt by passing its ``connect_k``.
         """
         cell, cat, g = self.cell, self.catalogue, self.graph
         q_s = np.asarray(request.start_orientation)
         q_g = np.asarray(request.goal_orientation)
-        R_s = Rotation.from_quat(q_s).as_matrix()
-        R_g = Rotation.from_quat(q_g).as_matrix()
         n_base = g.n_nodes
         M = self.oset.n_orientations
+        k = min(self.connect_k if connect_k is None else int(connect_k), M)
+        if refine is None:
+            refine = k > self.connect_k and self.patch_k > 0
 
-        # Start layer.
-        start_rows, free_s = self._layer(q_s)
+        # Temporary layers: the start (layer 0), then the patch orientations.
+        temp_q = np.concatenate([q_s[None], self._patch(q_s, q_g)]) if refine else q_s[None]
+        temp_R = Rotation.from_quat(temp_q).as_matrix()
+        R_g = Rotation.from_quat(q_g).as_matrix()
+        layers = [self._layer(q) for q in temp_q]
+        start_rows = layers[0][0]
         if request.start_grasp is not None:
             row = int(cat.find(np.array([request.start_grasp]))[0])
             why = self.explain_grasp(request.start_grasp, q_s)
@@ -327,67 +467,110 @@ class Planner:
             source_rows = start_rows
         if len(start_rows) == 0:
             raise NoPathError("no grasp is eligible at the start orientation")
-        n_s = len(start_rows)
-        start_ids = n_base + np.arange(n_s)
-        gs_src, gs_dst = transitions.gait_pairs(
-            cell, cat, np.zeros(n_s, dtype=np.int64), start_rows, free_s
-        )
-        src_parts = [start_ids[gs_src]]
-        dst_parts = [start_ids[gs_dst]]
+        T = len(temp_q)
+        temp_rows = [rows for rows, _ in layers]
+        sizes = np.array([len(r) for r in temp_rows])
+        offset = n_base + np.concatenate([[0], np.cumsum(sizes)])  # first node id per layer
+        n_temp = int(sizes.sum())
+        temp_layer = np.repeat(np.arange(T), sizes)
+        temp_grasp = np.concatenate(temp_rows).astype(np.int64)
+
+        def temp_id(layer: np.ndarray, rows: np.ndarray) -> np.ndarray:
+            """Node ids of (temporary layer, catalogue row) pairs (rows eligible there)."""
+            layer = np.asarray(layer, dtype=np.int64)
+            out = np.empty(len(layer), dtype=np.int64)
+            for j in np.unique(layer):
+                sel = layer == j
+                out[sel] = offset[j] + np.searchsorted(temp_rows[j], rows[sel])
+            return out
+
+        free = np.concatenate([f for _, f in layers])
+        gs_src, gs_dst = transitions.gait_pairs(cell, cat, temp_layer, temp_grasp, free)
+        src_parts = [n_base + gs_src]
+        dst_parts = [n_base + gs_dst]
         cost_parts = [np.full(len(gs_src), self.params.gait_cost)]
 
-        # Start layer → nearest sampled orientations.
-        k = min(self.connect_k if connect_k is None else int(connect_k), M)
-        near_s, _ = nearest_orientations(q_s, self.oset.quaternions, k)
-        axes, angles = self._rotations_between(
-            np.broadcast_to(R_s, (k, 3, 3)), self.oset.matrices[near_s]
+        def add_edges(src_ids, dst_ids, cost):
+            src_parts.append(src_ids)
+            dst_parts.append(dst_ids)
+            cost_parts.append(cost)
+
+        # Temporary layers → their nearest sampled orientations (and back, for the patch).
+        near = [nearest_orientations(q, self.oset.quaternions, k)[0] for q in temp_q]
+        pair_t = np.repeat(np.arange(T), k)
+        pair_o = np.concatenate(near)
+        e, rows, angles = self._joins(
+            temp_R[pair_t],
+            self.oset.matrices[pair_o],
+            [temp_rows[t] for t in pair_t],
+            [self._grasps_at(int(o)) for o in pair_o],
         )
-        e_list, g_list = [], []
-        for e, o in enumerate(near_s):
-            common = np.intersect1d(start_rows, self._grasps_at(int(o)), assume_unique=True)
-            e_list.append(np.full(len(common), e))
-            g_list.append(common)
-        e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
-        ok = transitions.rotation_feasible(
-            cell, cat, np.broadcast_to(R_s, (k, 3, 3)), axes, angles, e_arr, g_arr
-        )
-        e_arr, g_arr = e_arr[ok], g_arr[ok]
-        src_parts.append(start_ids[np.searchsorted(start_rows, g_arr)])
-        dst_parts.append(g.node_id(near_s[e_arr], g_arr))
-        cost_parts.append(angles[e_arr])
+        add_edges(temp_id(pair_t[e], rows), g.node_id(pair_o[e], rows), angles[e])
+
+        if T > 1:
+            # Among temporary layers, both ways.
+            a, b = np.triu_indices(T, 1)
+            e, rows, angles = self._joins(
+                temp_R[a], temp_R[b], [temp_rows[i] for i in a], [temp_rows[i] for i in b]
+            )
+            ids_a, ids_b = temp_id(a[e], rows), temp_id(b[e], rows)
+            add_edges(
+                np.concatenate([ids_a, ids_b]),
+                np.concatenate([ids_b, ids_a]),
+                np.tile(angles[e], 2),
+            )
 
         # Nearest sampled orientations → goal (targets with their terminal rotation).
         near_g, _ = nearest_orientations(q_g, self.oset.quaternions, k)
         goal_rows = self.eligible_at(q_g)
-        axes_g, angles_g = self._rotations_between(
-            self.oset.matrices[near_g], np.broadcast_to(R_g, (k, 3, 3))
+        e, rows, angles = self._joins(
+            self.oset.matrices[near_g],
+            np.broadcast_to(R_g, (k, 3, 3)),
+            [self._grasps_at(int(o)) for o in near_g],
+            [goal_rows] * k,
         )
-        e_list, g_list = [], []
-        for e, o in enumerate(near_g):
-            common = np.intersect1d(self._grasps_at(int(o)), goal_rows, assume_unique=True)
-            e_list.append(np.full(len(common), e))
-            g_list.append(common)
-        e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
-        ok = transitions.rotation_feasible(
-            cell, cat, self.oset.matrices[near_g], axes_g, angles_g, e_arr, g_arr
-        )
-        targets = [g.node_id(near_g[e_arr[ok]], g_arr[ok])]
-        target_cost = [angles_g[e_arr[ok]]]
+        targets = [g.node_id(near_g[e], rows)]
+        target_cost = [angles[e]]
 
-        # Start layer → goal directly.
-        common = np.intersect1d(start_rows, goal_rows, assume_unique=True)
-        ax_sg, an_sg = self._rotations_between(R_s[None], R_g[None])
-        ok = transitions.rotation_feasible(
-            cell, cat, R_s[None], ax_sg, an_sg, np.zeros(len(common), dtype=np.int64), common
+        # Temporary layers (the start, the patch) → goal directly.
+        e, rows, angles = self._joins(
+            temp_R, np.broadcast_to(R_g, (T, 3, 3)), temp_rows, [goal_rows] * T
         )
-        targets.append(start_ids[np.searchsorted(start_rows, common[ok])])
-        target_cost.append(np.full(int(ok.sum()), an_sg[0]))
+        direct_ids, direct_cost = temp_id(e, rows), angles[e]
+        targets.append(direct_ids)
+        target_cost.append(direct_cost)
+
+        tails: dict[int, tuple[int, ...]] = {}
+        if T > 1:
+            # The graph enters the goal's patch: base rows stay untouched, so a node at a
+            # sample near a patch orientation becomes a target whose terminal cost is the
+            # rotation into the patch plus the patch's own cheapest way to the goal (a
+            # backward Dijkstra over the patch's layers), and whose tail is that way.
+            goal_layers = np.arange(1 + (T - 1) // 2, T)
+            n_done = sum(len(t) for t in targets)
+            more, cost_more, tail_more = self._patch_targets(
+                goal_layers,
+                offset,
+                sizes,
+                temp_rows,
+                temp_R,
+                temp_id,
+                near,
+                src_parts,
+                dst_parts,
+                cost_parts,
+                direct_ids,
+                direct_cost,
+            )
+            targets.append(more)
+            target_cost.append(cost_more)
+            tails = {n_done + i: t for i, t in enumerate(tail_more)}
 
         targets_arr = np.concatenate(targets).astype(np.int64)
-        sources = start_ids[np.searchsorted(start_rows, source_rows)]
-        n_total = n_base + n_s + (1 if len(sources) > 1 else 0)
+        sources = offset[0] + np.searchsorted(start_rows, source_rows)
+        n_total = n_base + n_temp + (1 if len(sources) > 1 else 0)
         node_grasp = self._node_array("grasp", self._node_grasp64, n_total, reuse_buffers)
-        node_grasp[n_base : n_base + n_s] = start_rows
+        node_grasp[n_base : n_base + n_temp] = temp_grasp
         # Heuristic: geodesic angle to the goal plus g_g per finger gait still needed. A
         # plan must end in a target's grasp and a gait changes one (probe, contact)
         # assignment, so a grasp sharing s assignments with the best target grasp needs
@@ -399,14 +582,12 @@ class Planner:
         # mode="clip": numpy buffers ``out`` under the default mode (indices are valid).
         np.take(h_orient, self._node_orient64, out=h[:n_base], mode="clip")
         h[:n_base] += np.take(gait_h, self._node_grasp64, mode="clip")
-        h[n_base : n_base + n_s] = angle_between(q_s[None], q_g)[0] + gait_h[start_rows]
+        h[n_base : n_base + n_temp] = angle_between(temp_q, q_g)[temp_layer] + gait_h[temp_grasp]
         super_source = -1
         if len(sources) > 1:
             # One super-source (edges of cost 0) so that every start grasp keeps its own h.
-            super_source = n_base + n_s
-            src_parts.append(np.full(len(sources), super_source))
-            dst_parts.append(sources)
-            cost_parts.append(np.zeros(len(sources)))
+            super_source = n_base + n_temp
+            add_edges(np.full(len(sources), super_source), sources, np.zeros(len(sources)))
             h[super_source] = h[sources].min()
             node_grasp[super_source] = -1
             sources = np.array([super_source])
@@ -419,11 +600,16 @@ class Planner:
         src, dst, cost = src[order], dst[order], cost[order]
         adjacency, edge_src = self._augmented(src, dst, cost, n_total, reuse_buffers)
         node_orient_key = self._node_array("orient", self._node_orient64, n_total, reuse_buffers)
-        node_orient_key[n_base:] = M
+        node_orient_key[n_base : n_base + n_temp] = M + temp_layer
+        node_orient_key[n_base + n_temp :] = M + T
         quats = self.oset.quaternions
 
         def node_quat(node: int) -> np.ndarray:
-            return q_s if node >= n_base else quats[g.node_orient[node]]
+            if node >= n_base + n_temp:
+                return q_s
+            if node >= n_base:
+                return temp_q[temp_layer[node - n_base]]
+            return quats[g.node_orient[node]]
 
         qg = QueryGraph(
             adjacency=adjacency,
@@ -433,7 +619,7 @@ class Planner:
             targets=targets_arr,
             target_cost=np.concatenate(target_cost),
         )
-        return _Query(qg, node_quat, node_grasp, node_orient_key, super_source)
+        return _Query(qg, node_quat, node_grasp, node_orient_key, super_source, tails)
 
     # ----------------------------------------------------------------------------------
 
@@ -486,6 +672,7 @@ class Planner:
         t0 = time.perf_counter()
         query, result, t_query, connect_k = self._search(request, t0)
         path = result.path[1:] if result.path[0] == query.super_source else result.path
+        path = tuple(path) + query.target_tails.get(result.target_index, ())
         steps = self._steps(request, query, path)
         grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[query.node_grasp[path[0]]]))
         stats = {
