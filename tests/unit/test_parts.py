@@ -17,7 +17,10 @@ from probe_planner.core.solids import difference, disc, extrude, finish_mesh, pr
 from probe_tools import parts as parts_module
 from probe_tools.parts import (
     FAMILIES,
+    FAMILY_MIN_WALL_UM,
+    FAMILY_SIZE_RANGE_UM,
     MIN_WALL_UM,
+    OPEN_FAMILIES,
     SIZE_RANGE_UM,
     corpus,
     family_names,
@@ -76,10 +79,17 @@ def test_corpus_names_and_order(parts_by_seed):
 
 @pytest.mark.parametrize("seed", SEEDS)
 def test_every_part_is_closed_sized_and_thick_enough(parts_by_seed, seed):
-    lo, hi = SIZE_RANGE_UM
     problems = []
     for part in parts_by_seed[seed]:
         mesh = part.mesh
+        lo, hi = FAMILY_SIZE_RANGE_UM.get(part.family, SIZE_RANGE_UM)
+        if part.family in OPEN_FAMILIES:
+            # Scan-like on purpose: open, but sized, and closed by the loader.
+            if mesh.is_watertight:
+                problems.append(f"{part.name}: a scan-like part should be open")
+            if not lo <= part.size <= hi:
+                problems.append(f"{part.name}: largest extent {part.size:.1f} µm outside {lo}–{hi}")
+            continue
         if not (mesh.is_watertight and mesh.is_winding_consistent):
             problems.append(f"{part.name}: not a closed, consistently wound surface")
         if not mesh.volume > 0:
@@ -89,7 +99,7 @@ def test_every_part_is_closed_sized_and_thick_enough(parts_by_seed, seed):
         # Origins every ~20 µm (and on every face): the generators' thinnest features
         # (10 µm foils, tooth tips, hole-to-edge ligaments) span more than that.
         wall, where = thinnest_wall(mesh, step=20.0)
-        if wall < MIN_WALL_UM - 1e-3:
+        if wall < FAMILY_MIN_WALL_UM.get(part.family, MIN_WALL_UM) - 1e-3:
             problems.append(f"{part.name}: wall of {wall:.2f} µm at {where}")
         if not mesh.nondegenerate_faces().all():
             problems.append(f"{part.name}: degenerate triangles (the loader would drop them)")
@@ -104,6 +114,23 @@ def test_the_corpus_has_a_10_um_foil_and_a_thin_pierced_plate(parts_by_seed):
     plate = by_family["pierced_plate"]
     assert 15.0 <= np.min(plate.extent) <= 30.0
     assert plate.mesh.euler_number < 2  # it has through-holes (genus ≥ 1)
+
+
+def test_thin_and_slender_families_are_thin_and_slender(parts_by_seed):
+    """Plates and foil parts 8–30 µm thick, pins with length / diameter 5–20."""
+    for seed in SEEDS:
+        by_family = {p.family: p for p in parts_by_seed[seed]}
+        for family in ("mems_plate", "thin_gear", "spring"):
+            part = by_family[family]
+            thickness = float(np.min(part.extent))
+            assert 8.0 - 1e-3 <= thickness <= 30.0 + 1e-3, (part.name, part.extent)
+        plate = by_family["mems_plate"]
+        assert 100.0 <= plate.size <= 500.0
+        pin = by_family["pin"]
+        ext = np.sort(pin.extent)
+        head = "head" in pin.description
+        ratio = ext[2] / (ext[0] if not head else float(pin.description.split("Ø")[1].split()[0]))
+        assert 5.0 - 1e-6 <= ratio <= 20.0 + 1e-6, (pin.name, pin.description)
 
 
 def test_same_seed_gives_identical_bytes(parts_by_seed):
@@ -163,9 +190,13 @@ def test_planner_objects_host_contacts(parts_by_seed, seed, tmp_path):
         path = pathlib.Path(obj.source)
         assert path == tmp_path / f"{part.name}.ply"
         assert obj.digest == hashlib.sha256(path.read_bytes()).hexdigest()
-        if obj.repairs or len(obj.faces) != len(part.mesh.faces):
+        if part.family in OPEN_FAMILIES:
+            if not (obj.repairs and obj.closed):
+                problems.append(f"{part.name}: the loader did not close it: {obj.repairs}")
+        elif obj.repairs or len(obj.faces) != len(part.mesh.faces):
             problems.append(f"{part.name}: the loader changed the mesh: {obj.repairs}")
-        np.testing.assert_allclose(obj.extent, part.extent, atol=1e-6)
+        else:
+            np.testing.assert_allclose(obj.extent, part.extent, atol=1e-6)
         contacts = sample_contacts(obj, 44, np.random.default_rng(0))
         counts[part.name] = contacts.n
         if contacts.n < 10:

@@ -507,6 +507,265 @@ def make_pierced_plate(rng: np.random.Generator) -> trimesh.Trimesh:
 
 
 # ---------------------------------------------------------------------------------------
+# Thin and slender parts, scans: what micro-assembly handles most (docs/reach-corpus.md)
+
+
+def make_mems_plate(rng: np.random.Generator) -> trimesh.Trimesh:
+    """MEMS die or shim: a plate 8–30 µm thick, 100–500 µm across, with holes, slots and
+    a pocket.
+
+    Largest side 100–500 µm, the other 0.35–1.0 × as wide; 0–3 round holes (radius
+    0.05–0.15 × the width, ≥ 5 µm), 0–2 through slots (stadiums 0.15–0.4 × the length
+    long, 0.05–0.12 × the width wide, ≥ 8 µm), and on half the plates thicker than 12 µm
+    a rectangular pocket from the top leaving a floor of 0.35–0.6 × the thickness
+    (≥ 4 µm); features at least 8 µm from the edges and from each other.
+    """
+    length = _u(rng, 100, 500)
+    width = length * _u(rng, 0.35, 1.0)
+    t = _u(rng, 8, 30)
+    gap = max(8.0, 0.05 * width)
+    outline = box(0, 0, length, width)
+    cuts = []
+    what = [f"plate {_fmt(length, width)} × {t:.1f} µm"]
+    pocket = t > 12 and rng.random() < 0.5
+    taken = Polygon()
+    if pocket:
+        pw, ph = length * _u(rng, 0.2, 0.45), width * _u(rng, 0.2, 0.45)
+        px = _u(rng, gap, length - gap - pw)
+        py = _u(rng, gap, width - gap - ph)
+        floor = max(4.0, t * _u(rng, 0.35, 0.6))
+        sides = int(rng.choice([4, 8]))
+        rect = box(px, py, px + pw, py + ph)
+        if sides == 8:  # an octagonal pocket: the rectangle with its corners cut
+            c = 0.25 * min(pw, ph)
+            rect = rect.difference(
+                unary_union(
+                    [
+                        Polygon([(x0, y0), (x0 + dx * c, y0), (x0, y0 + dy * c)])
+                        for x0, y0, dx, dy in (
+                            (px, py, 1, 1),
+                            (px + pw, py, -1, 1),
+                            (px, py + ph, 1, -1),
+                            (px + pw, py + ph, -1, -1),
+                        )
+                    ]
+                )
+            )
+        cuts.append(extrude(rect, floor, t + 1))
+        taken = rect.buffer(gap)
+        what.append(
+            f"{'octagonal' if sides == 8 else 'rectangular'} pocket {pw:.0f} × {ph:.0f} µm, "
+            f"floor {floor:.1f} µm"
+        )
+    n_slots = int(rng.integers(0, 3))
+    slots = []
+    for _ in range(n_slots):
+        sl = length * _u(rng, 0.15, 0.4)
+        sw = max(8.0, width * _u(rng, 0.05, 0.12))
+        for _try in range(20):
+            x0 = _u(rng, gap + sw / 2, length - gap - sw / 2 - sl)
+            y0 = _u(rng, gap + sw / 2, width - gap - sw / 2)
+            slot = _stadium(x0, y0, x0 + sl, y0, sw)
+            if not slot.buffer(gap).intersects(taken):
+                slots.append(slot)
+                taken = unary_union([taken, slot.buffer(gap)])
+                break
+    free = outline.buffer(-gap).difference(taken)
+    radii = [max(5.0, width * _u(rng, 0.05, 0.15)) for _ in range(int(rng.integers(0, 4)))]
+    discs = _place_discs(rng, free, radii, gap) if radii and not free.is_empty else []
+    through = unary_union([*slots, _holes(discs)]) if (slots or discs) else None
+    plate = outline.difference(through) if through is not None else outline
+    body = extrude(plate, 0, t)
+    if cuts:
+        body = difference(body, *cuts)
+    if discs:
+        what.append(
+            f"{_count(len(discs), 'hole')} Ø{'/'.join(f'{2 * r:.0f}' for *_, r in discs)} µm"
+        )
+    if slots:
+        what.append(_count(len(slots), "slot"))
+    return _done(body, ", ".join(what))
+
+
+def make_thin_gear(rng: np.random.Generator) -> trimesh.Trimesh:
+    """Micro-gear cut from a foil: involute spur gear 8–30 µm thick with a bore.
+
+    Tip diameter 100–400 µm, 8–40 teeth (module ≥ 8 µm), bore radius 0.15–0.4 × the root
+    radius (≥ 8 µm); on half the gears 3–6 lightening holes between bore and root.
+    """
+    diameter = _u(rng, 100, 400)
+    teeth = int(rng.integers(8, min(40, int(diameter / 8.0) - 2) + 1))
+    module = diameter / (teeth + 2)
+    outline = _gear_outline(teeth, module)
+    root = module * teeth / 2 - 1.25 * module
+    t = _u(rng, 8, 30)
+    bore = max(8.0, root * _u(rng, 0.15, 0.4))
+    cut = disc(0, 0, bore)
+    holes = 0
+    ring_in, ring_out = bore + 8.0, root - 8.0
+    if rng.random() < 0.5 and ring_out - ring_in > 16.0:
+        holes = int(rng.integers(3, 7))
+        rh = min(
+            (ring_out - ring_in) / 2 - 1.0, 0.8 * math.pi * (ring_in + ring_out) / 2 / holes / 2
+        )
+        rc = (ring_in + ring_out) / 2
+        if rh >= 5.0:
+            cut = unary_union(
+                [cut]
+                + [
+                    disc(rc * math.cos(a), rc * math.sin(a), rh)
+                    for a in np.arange(holes) * 2 * math.pi / holes
+                ]
+            )
+        else:
+            holes = 0
+    return _done(
+        extrude(outline.difference(cut), 0, t),
+        f"thin gear, {teeth} teeth, module {module:.1f} µm, Ø{diameter:.0f} × {t:.1f} µm, "
+        f"bore Ø{2 * bore:.0f} µm" + (f", {holes} lightening holes" if holes else ""),
+    )
+
+
+def make_pin(rng: np.random.Generator) -> trimesh.Trimesh:
+    """Pin, shaft or tube with length / diameter 5–20.
+
+    Length 100–400 µm, diameter length / (5–20) (≥ 10 µm); a tube (bore 0.3–0.6 × the
+    radius, wall ≥ 4 µm) on a third of the parts, a head (1.4–2 × the diameter, 0.05–0.15
+    × the length) on another third.
+    """
+    length = _u(rng, 100, 400)
+    d = max(10.0, length / _u(rng, 5, 20))
+    r = d / 2
+    kind = int(rng.integers(3))
+    body = cylinder_z(0, 0, r, 0, length)
+    what = f"pin Ø{d:.1f} × {length:.0f} µm (L/D {length / d:.1f})"
+    if kind == 1 and r * 0.4 >= 4.0:
+        br = min(r - 4.0, r * _u(rng, 0.3, 0.6))
+        body = difference(body, cylinder_z(0, 0, br, -1, length + 1))
+        what = f"tube Ø{d:.1f}/{2 * br:.1f} × {length:.0f} µm (L/D {length / d:.1f})"
+    elif kind == 2:
+        hr = r * _u(rng, 1.4, 2.0)
+        hl = max(8.0, length * _u(rng, 0.05, 0.15))
+        body = union(body, cylinder_z(0, 0, hr, length - hl, length))
+        what += f", head Ø{2 * hr:.0f} × {hl:.0f} µm"
+    return _done(body, what)
+
+
+def make_spring(rng: np.random.Generator) -> trimesh.Trimesh:
+    """Flat spring or clip cut from a sheet: a meander (flexure) or a U clip.
+
+    Strip 10–30 µm wide, sheet 8–30 µm thick; a meander of 2–5 turns, 100–400 µm long,
+    with end pads, or a U clip (legs 100–400 µm, opening 0.2–0.6 × the legs) with barbs.
+    """
+    w = _u(rng, 10, 30)
+    t = _u(rng, 8, 30)
+    if rng.random() < 0.6:
+        turns = int(rng.integers(2, 6))
+        length = _u(rng, 100, 400)
+        amp = _u(rng, 0.2, 0.6) * length
+        pitch = (length - 2 * w) / (2 * turns)
+        pts = [(0.0, 0.0)]
+        for i in range(2 * turns):
+            y = amp if i % 2 == 0 else 0.0
+            pts += [(pts[-1][0], y), (pts[-1][0] + pitch, y)]
+        pts.append((pts[-1][0], 0.0))
+        strip = LineString(pts).buffer(w / 2, cap_style="flat", join_style="mitre")
+        pad = 2.0 * w
+        pads = [
+            box(-pad, -pad / 2, 0.0 + w / 2, pad / 2),
+            box(pts[-1][0] - w / 2, -pad / 2, pts[-1][0] + pad, pad / 2),
+        ]
+        outline = unary_union([strip, *pads])
+        what = (
+            f"meander spring, {turns} turns, {length:.0f} × {amp:.0f} µm, "
+            f"strip {w:.0f} µm × {t:.1f} µm"
+        )
+    else:
+        leg = _u(rng, 100, 400)
+        opening = leg * _u(rng, 0.2, 0.6)
+        pts = [(leg, 0.0), (0.0, 0.0), (0.0, opening), (leg, opening)]
+        strip = LineString(pts).buffer(w / 2, cap_style="flat", join_style="round")
+        barb = min(opening / 2 - w, 2.0 * w)
+        barbs = (
+            [
+                Polygon([(leg, w / 2), (leg - 2 * w, w / 2), (leg - w / 2, w / 2 + barb)]),
+                Polygon(
+                    [
+                        (leg, opening - w / 2),
+                        (leg - 2 * w, opening - w / 2),
+                        (leg - w / 2, opening - w / 2 - barb),
+                    ]
+                ),
+            ]
+            if barb > 4.0
+            else []
+        )
+        outline = unary_union([strip, *barbs])
+        what = f"U clip, legs {leg:.0f} µm, opening {opening:.0f} µm, strip {w:.0f} µm × {t:.1f} µm"
+    return _done(extrude(outline, 0, t), what)
+
+
+def _done_open(mesh: trimesh.Trimesh, description: str) -> trimesh.Trimesh:
+    """Finish an open (scan-like) mesh: float32 vertices as the PLY stores them."""
+    out = trimesh.Trimesh(
+        np.asarray(mesh.vertices, dtype=np.float32).astype(np.float64),
+        np.asarray(mesh.faces),
+        process=False,
+    )
+    out.metadata["description"] = description
+    return out
+
+
+def make_scan(rng: np.random.Generator) -> trimesh.Trimesh:
+    """A reconstructed (scanned) figure: an organic blob with holes, noise and a fin.
+
+    2–4 overlapping ellipsoids (semi-axes 30–150 µm) united into a figure 150–400 µm
+    long, tessellated to edges of about 1/25 of its size; 1–3 holes where the scanner saw
+    nothing (caps of 0.1–0.3 × the size), Gaussian noise of σ = 0.02–0.1 µm on every
+    vertex, and on half the scans a non-manifold fin (one stray triangle on an edge).
+    Not watertight: the loader closes it (docs/objects-and-contacts.md, "Open meshes").
+    """
+    blobs = []
+    n = int(rng.integers(2, 5))
+    for i in range(n):
+        e = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+        e.apply_scale(rng.uniform(30, 150, 3))
+        e.apply_transform(trimesh.transformations.random_rotation_matrix(rng.random(3)))
+        e.apply_translation(rng.uniform(-60, 60, 3) if i else np.zeros(3))
+        blobs.append(e)
+    body = union(*blobs)
+    size = float(np.max(body.extents))
+    scale = _u(rng, 150, 400) / size
+    body.apply_scale(scale)
+    size *= scale
+    body = body.subdivide_to_size(size / 25.0, max_iter=8)
+    vertices = np.asarray(body.vertices).copy()
+    faces = np.asarray(body.faces)
+    sigma = _u(rng, 0.02, 0.1)
+    vertices += rng.normal(0.0, sigma, vertices.shape)
+    keep = np.ones(len(faces), dtype=bool)
+    centres = vertices[faces].mean(axis=1)
+    n_holes = int(rng.integers(1, 4))
+    for _ in range(n_holes):
+        c = centres[int(rng.integers(len(centres)))]
+        keep &= np.linalg.norm(centres - c, axis=1) > size * _u(rng, 0.05, 0.15)
+    faces = faces[keep]
+    fin = rng.random() < 0.5
+    if fin:
+        a, b = faces[int(rng.integers(len(faces)))][:2]
+        tip = (vertices[a] + vertices[b]) / 2 + rng.normal(0, 1, 3) * 0.05 * size
+        vertices = np.vstack([vertices, tip])
+        faces = np.vstack([faces, [[a, b, len(vertices) - 1]]])
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.remove_unreferenced_vertices()
+    return _done_open(
+        mesh,
+        f"scanned figure, {n} lobes, {_fmt(*mesh.extents)} µm, {_count(n_holes, 'hole')}, "
+        f"noise σ {sigma:.2f} µm" + (", a non-manifold fin" if fin else ""),
+    )
+
+
+# ---------------------------------------------------------------------------------------
 # Round parts
 
 
@@ -793,7 +1052,23 @@ FAMILIES: dict[str, tuple[Callable[[np.random.Generator], trimesh.Trimesh], str]
     "ring": (make_ring, "ring or split ring (spacer, snap ring)"),
     "hex_nut": (make_hex_nut, "chamfered hex nut, maybe with a collar"),
     "sensor_package": (make_sensor_package, "packaged sensor die with pins"),
+    "mems_plate": (make_mems_plate, "MEMS die or shim, 8–30 µm, with holes, slots, a pocket"),
+    "thin_gear": (make_thin_gear, "micro-gear cut from a 8–30 µm foil"),
+    "pin": (make_pin, "pin, shaft or tube, length/diameter 5–20"),
+    "spring": (make_spring, "flat meander spring or U clip from a sheet"),
+    "scan": (make_scan, "scanned figure: holes, noise, a non-manifold fin (open mesh)"),
 }
+
+#: Families that the thin-and-slender table of the reach benchmark reports apart.
+THIN_FAMILIES = ("thin_plate", "pierced_plate", "mems_plate", "thin_gear", "pin", "spring")
+
+#: Per-family exceptions to :data:`SIZE_RANGE_UM` and :data:`MIN_WALL_UM`: MEMS plates
+#: reach 500 µm and their pocket floors 4 µm; foils and strips are 8 µm thin.
+FAMILY_SIZE_RANGE_UM = {"mems_plate": (100.0, 500.0)}
+FAMILY_MIN_WALL_UM = {"mems_plate": 4.0, "thin_gear": 8.0, "spring": 8.0, "pin": 4.0}
+
+#: Families whose meshes are open on purpose (scan-like).
+OPEN_FAMILIES = ("scan",)
 
 
 @dataclass(frozen=True, eq=False)
