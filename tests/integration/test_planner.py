@@ -289,6 +289,34 @@ def _seeded_pairs(seed: int, n: int):
         yield PlanRequest(tuple(qs), tuple(qg))
 
 
+def test_local_patch_only_adds_plans_and_they_check(ico_planner, plan_checker):
+    """The retry's local refinement never loses a plan the plain wider join finds, and
+    plans through the patch pass the independent checker and are optimal there."""
+    plain = Planner.__new__(Planner)
+    plain.__dict__.update(ico_planner.__dict__)
+    plain.patch_k = 0
+    for request in _seeded_pairs(7, 30):
+        try:
+            base_cost = plain.plan(request).cost_total
+        except NoPathError:
+            base_cost = None
+        try:
+            plan = ico_planner.plan(request)
+        except NoPathError:
+            assert base_cost is None
+            continue
+        if base_cost is not None:
+            assert plan.cost_total <= base_cost + 1e-9
+        if plan.stats["join_patch"]:
+            plan_checker(json.loads(plan_to_json(plan)))
+            query = ico_planner.build_query(request, connect_k=plan.stats["connect_k"])
+            best, _ = dijkstra_reference(query.graph)
+            assert plan.stats["search_cost"] == pytest.approx(best, abs=1e-9)
+    query = ico_planner.build_query(next(_seeded_pairs(7, 1)), connect_k=40)
+    n_patch = len(np.unique(query.node_orient_key[ico_planner.graph.n_nodes :]))
+    assert n_patch > 1  # the start layer and patch layers (2 ends × 6 samples × 2 fractions)
+
+
 def test_no_path_is_retried_with_a_wider_join_and_optimal_there(ico_planner, plan_checker):
     narrow = Planner.__new__(Planner)  # the same planner without the retry
     narrow.__dict__.update(ico_planner.__dict__)

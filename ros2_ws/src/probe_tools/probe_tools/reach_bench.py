@@ -44,6 +44,7 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 from scipy.spatial.transform import Rotation
 
 from probe_planner.core import accessibility, stability
+from probe_planner.core import contacts as contacts_mod
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.layouts import DEFAULT_LAYOUT, candidate_layouts, probe_set_with_axes
 from probe_planner.core.mesh import ObjectModel
@@ -67,6 +68,7 @@ from probe_tools.bench import (
     write_doc_section,
 )
 from probe_tools.plan_check import PlanCheckError, check_plan
+from probe_tools.reach_oracle import DenseOracle
 
 Progress = Callable[[str], None]
 
@@ -79,6 +81,10 @@ TARGET_QUERY_P95_S = 1.0
 TARGET_BUILD_S = 60.0
 TARGET_RELOAD_S = 2.0
 TARGET_RSS_BYTES = 2 * 1024**3
+#: Every family, the corpus, and the pairs the dense oracle calls possible.
+TARGET_FAMILY = 0.70
+TARGET_CORPUS = 0.90
+TARGET_SOLVED_OF_ORACLE = 0.98
 
 #: Parts of the quick mode (the test suite's smoke run) and of the ablation study.
 QUICK_PARTS = ("block", "gear", "lpart")
@@ -140,6 +146,10 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("join-12", "start and goal joined to 12 samples, no wider retry",
             planner={"connect_k_retry": 0}),
     Variant("join-40", "start and goal joined to 40 samples at once", planner={"connect_k": 40}),
+    Variant("no-refine", "no local refinement of the join on the retry (patch_k = 0)",
+            planner={"patch_k": 0}),
+    Variant("no-rim-contacts", "every region keeps the full edge clearance (no contacts on "
+            "rims and faces narrower than twice the clearance)", relax="no-rim-contacts"),
     *(
         Variant(f"layout-{c.name}", f"layout {c.name}: {c.description}", layout=c.name)
         for c in candidate_layouts()
@@ -165,7 +175,9 @@ def relaxed(kind: str | None) -> Iterator[None]:
 
     - ``"no-cone-collisions"``: cones never meet, statically or along rotations;
     - ``"no-rotation-limits"``: accessibility and cone separation are checked at the two
-      ends of a rotation only.
+      ends of a rotation only;
+    - ``"no-rim-contacts"``: the contact sampler's narrow regions keep the full edge
+      clearance (the sampler before rims and narrow faces got their own).
     """
     if kind is None:
         yield
@@ -201,6 +213,8 @@ def relaxed(kind: str | None) -> Iterator[None]:
 
         swap(accessibility, "accessible_along_rotation", ends_accessible)
         swap(cones, "cones_apart_along_rotation", ends_apart)
+    elif kind == "no-rim-contacts":
+        swap(contacts_mod, "region_clearance", lambda regions, r, clearance: clearance)
     else:
         raise ValueError(f"unknown relaxation {kind!r}")
     try:
@@ -317,6 +331,12 @@ class ReachConfig:
     components: bool = True
     cache_dir: Path | None = None
     home_pairs: int = 10
+    oracle: bool = True
+
+
+def _family(name: str) -> str:
+    """The family of a corpus part's name (``gear-s1`` → ``gear``), or the name itself."""
+    return name.split("-s")[0]
 
 
 def _objects(cfg: ReachConfig, workdir: Path) -> list[tuple[str, str, ObjectModel]]:
@@ -403,6 +423,8 @@ def run_part(
             + ("" if math.isnan(reload_s) else f", reload {reload_s:.2f} s")
         )
         scc = scc_stats(planner)
+        oracle = DenseOracle(obj, probes, params, planner.contacts) if cfg.oracle else None
+        oracle_rng = np.random.default_rng(0)
         reach = measure_reach(planner, pairs, keep_plans=True)
         records = []
         for i, o in enumerate(reach.outcomes):
@@ -423,6 +445,9 @@ def run_part(
                 "optimal": None,
                 "steps": None,
             }
+            if oracle is not None:
+                rec["oracle_start"] = oracle.graspable(np.asarray(o.start), oracle_rng)
+                rec["oracle_goal"] = oracle.graspable(np.asarray(o.goal), oracle_rng)
             connect_k = o.plan.stats.get("connect_k") if o.plan is not None else None
             if cfg.components:
                 request = PlanRequest(o.start, o.goal)
@@ -442,6 +467,12 @@ def run_part(
             )
         home = _home_records(planner, pairs[: cfg.home_pairs, 1], cfg, name, progress)
         del planner
+        if oracle is not None:
+            t_o = _oracle_totals(records, [r["kind"] == "SOLVED" for r in records])
+            progress(
+                f"{name}: dense oracle over {len(oracle.points)} contacts: "
+                f"{t_o['oracle_possible']}/{len(records)} pairs possible"
+            )
     gc.collect()
     return {
         "name": name,
@@ -449,6 +480,8 @@ def run_part(
         "extent": [float(x) for x in obj.extent],
         "faces": len(obj.faces),
         "contacts": st.contacts,
+        "family": _family(name) if source == "corpus" else name,
+        "oracle_contacts": None if oracle is None else len(oracle.points),
         "graph": {
             "nodes": st.nodes,
             "rotation_edges": st.rotation_edges,
@@ -555,6 +588,7 @@ def totals(parts: Sequence[dict]) -> dict:
                 for r in recs
             )
         ),
+        **_oracle_totals(recs, solved),
         "plans_checked": int(sum(r["plan_valid"] is not None for r in recs)),
         "plans_valid": int(sum(r["plan_valid"] is True for r in recs)),
         "optimal_checked": int(sum(r["optimal"] is not None for r in recs)),
@@ -564,6 +598,26 @@ def totals(parts: Sequence[dict]) -> dict:
         "query_p95_s": float(np.percentile(times, 95)) if times else float("nan"),
         "query_cpu_p50_s": float(np.percentile(cpu, 50)) if cpu else float("nan"),
         **_home_totals([r for p in parts for r in p.get("home", [])]),
+    }
+
+
+def _oracle_totals(recs: Sequence[dict], solved: Sequence[bool]) -> dict:
+    """Pairs the dense oracle decided, called possible (both ends graspable; undecided
+    ends count as possible) and how many of those got a plan."""
+    checked = ["oracle_start" in r for r in recs]
+    possible = [
+        c and r["oracle_start"] is not False and r["oracle_goal"] is not False
+        for c, r in zip(checked, recs, strict=True)
+    ]
+    undecided = [
+        c and (r["oracle_start"] is None or r["oracle_goal"] is None)
+        for c, r in zip(checked, recs, strict=True)
+    ]
+    return {
+        "oracle_checked": int(sum(checked)),
+        "oracle_possible": int(sum(possible)),
+        "oracle_undecided": int(sum(undecided)),
+        "solved_oracle": int(sum(s and p for s, p in zip(solved, possible, strict=True))),
     }
 
 
@@ -608,6 +662,8 @@ def format_reach(res: dict) -> str:
                 _rate(t["solved"], t["pairs"]),
                 _rate(t["necessary"], t["pairs"]),
                 _rate(t["solved_necessary"], t["necessary"]),
+                _rate(t["oracle_possible"], t["oracle_checked"]),
+                _rate(t["solved_oracle"], t["oracle_possible"]),
                 kinds or "–",
                 _fmt_int(np.median(start_reach)) if start_reach else "–",
                 _fmt_int(np.median(goal_reach)) if goal_reach else "–",
@@ -622,7 +678,8 @@ def format_reach(res: dict) -> str:
     table = _md_table(
         (
             "part", "extent [µm]", "n_c", "nodes", "largest SCC", "solved", "necessary",
-            "solved of necessary", "failures", "start reach (median nodes)",
+            "solved of necessary", "oracle: possible", "solved of possible", "failures",
+            "start reach (median nodes)",
             "goal reach (median nodes)", "build [s] (CPU)", "reload [s]", "peak RSS [MiB]",
             "query p50 / p95 [ms]", "query CPU p50 [ms]", "from the CAD pose",
         ),
@@ -638,6 +695,27 @@ def format_reach(res: dict) -> str:
     per_part_p95 = [totals([p])["query_p95_s"] for p in parts]
     per_part_cpu = [totals([p])["query_cpu_p50_s"] for p in parts]
     tc = totals(corpus) if corpus else None
+    thin_names = {*parts_mod.THIN_FAMILIES, *parts_mod.OPEN_FAMILIES}
+    thin_rows = [
+        (row[0], row[1], row[5], row[8], row[9], row[10])
+        for row, p in zip(rows, parts, strict=True)
+        if p.get("family", _family(p["name"])) in thin_names
+    ]
+    thin_table = (
+        _md_table(
+            (
+                "thin / slender / scanned part",
+                "extent [µm]",
+                "solved",
+                "oracle: possible",
+                "solved of possible",
+                "failures",
+            ),
+            thin_rows,
+        )
+        if thin_rows
+        else ""
+    )
     lines = [
         f"Pairs: {cfg['pairs']} Haar-uniform start/goal pairs (seed {cfg['seed']}), the same "
         f"on every part; corpus seed {cfg['corpus_seed']}; variant `{cfg['variant']}` "
@@ -649,6 +727,17 @@ def format_reach(res: dict) -> str:
         "",
         table,
         "",
+        *(
+            [
+                "Thin, slender and scanned parts (the same pairs; the oracle is the dense "
+                "contact-independent one, docs/reach.md):",
+                "",
+                thin_table,
+                "",
+            ]
+            if thin_table
+            else []
+        ),
         "| target | measured | |",
         "|---|---|---|",
     ]
@@ -669,6 +758,27 @@ def format_reach(res: dict) -> str:
             _rate(tc["solved"], tc["pairs"]),
             tc["solved"] >= TARGET_SOLVED * tc["pairs"],
         )
+    if corpus:
+        worst = min(corpus, key=lambda p: totals([p])["solved"] / max(1, totals([p])["pairs"]))
+        tw = totals([worst])
+        target(
+            "every family ≥ 70 % of all pairs",
+            f"worst {worst['name']} {_rate(tw['solved'], tw['pairs'])}",
+            tw["solved"] >= TARGET_FAMILY * tw["pairs"],
+        )
+        target(
+            "corpus ≥ 90 % of all pairs",
+            _rate(tc["solved"], tc["pairs"]),
+            tc["solved"] >= TARGET_CORPUS * tc["pairs"],
+        )
+    if t["oracle_checked"]:
+        target(
+            "≥ 98 % of the pairs the dense oracle calls possible get a plan",
+            _rate(t["solved_oracle"], t["oracle_possible"])
+            + (f" ({t['oracle_undecided']} undecided, counted possible)"
+               if t["oracle_undecided"] else ""),
+            t["solved_oracle"] >= TARGET_SOLVED_OF_ORACLE * t["oracle_possible"],
+        )  # fmt: skip
     target(
         "all parts: ≥ 95 % of the pairs meeting the necessary condition get a plan",
         _rate(t["solved_necessary"], t["necessary"]),
@@ -806,6 +916,7 @@ def run_ablation(cfg: ReachConfig, names: Sequence[str] | None, progress: Progre
             components=False,
             cache_dir=cfg.cache_dir,
             home_pairs=cfg.home_pairs,
+            oracle=False,
         )
         res = run_reach(vcfg, progress)
         rows.append(
@@ -902,6 +1013,9 @@ def add_reach_arguments(p) -> None:
     )
     p.add_argument("--probes", type=Path, default=None, help="probe layout YAML")
     p.add_argument("--no-check", action="store_true", help="skip the plan checker")
+    p.add_argument(
+        "--no-oracle", action="store_true", help="skip the dense contact-independent oracle"
+    )
     p.add_argument("--cache-dir", type=Path, default=None, help="where temporary caches go")
     p.add_argument(
         "--output",
@@ -934,6 +1048,7 @@ def main_reach(args, argv: Sequence[str], clock: Progress) -> int:
         check_plans=not args.no_check,
         cache_dir=args.cache_dir,
         home_pairs=args.home_pairs if args.home_pairs is not None else (2 if quick else 10),
+        oracle=not args.no_oracle,
     )
     command = "probe-bench " + " ".join(argv)
     stamp = time.strftime("%Y-%m-%d %H:%M")

@@ -682,6 +682,10 @@ class Planner:
             "nodes_expanded": result.nodes_expanded,
             "search_passes": result.passes,
             "connect_k": connect_k,
+            # The plan runs through the local patch around the start or the goal.
+            "join_patch": bool(
+                np.any(query.node_orient_key[list(path)] > self.oset.n_orientations)
+            ),
             "search_cost": result.cost,
             "graph": self.graph.stats.to_dict(),
         }
