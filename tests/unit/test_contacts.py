@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 from scipy.spatial.distance import pdist
+from shapely.geometry import box
 
 from probe_planner.core.contacts import (
     DEFAULT_MAX_REGION_SHARE,
@@ -22,6 +23,7 @@ from probe_planner.core.contacts import (
 from probe_planner.core.errors import InvalidRequestError
 from probe_planner.core.mesh import load_object
 from probe_planner.core.objects import bundled_object_names, load_bundled
+from probe_planner.core.solids import extrude, finish_mesh
 
 NAMES = bundled_object_names()
 
@@ -364,8 +366,27 @@ def test_obj_must_be_object_model():
 
 def test_no_room_at_all_gives_empty_set(objects):
     obj = objects["cam"]
-    contacts = sample_contacts(obj, 10, np.random.default_rng(0), edge_clearance=obj.radius)
+    contacts = sample_contacts(
+        obj, 10, np.random.default_rng(0), edge_clearance=obj.radius, narrow_regions=False
+    )
     assert contacts.n == 0
     assert contacts.shortfall == 10
     assert contacts.points.shape == (0, 3)
     assert contacts.to_list() == []
+
+
+@pytest.mark.parametrize("thickness", [8.0, 12.0, 16.7])
+def test_rims_of_thin_plates_hold_contacts_on_their_centre_line(tmp_path, thickness):
+    """A plate thinner than twice the edge clearance: its rim faces get points, on their
+    centre line (about 40 % of the thickness from both edges), with rim normals."""
+    plate = finish_mesh(extrude(box(0, 0, 400, 267), 0, thickness))
+    obj = _solid(tmp_path, plate, "plate")
+    assert thickness < 2 * 0.04 * obj.radius  # the rim is narrower than twice the clearance
+    contacts = sample_contacts(obj, 44, np.random.default_rng(0))
+    rim = np.abs(contacts.normals[:, 2]) < 1e-9
+    assert rim.sum() >= 8, rim.sum()
+    z = contacts.points[rim, 2] + obj.center_mesh[2]  # height in the plate's own frame
+    # 40 % of the rim's width 2·area/perimeter, a little under the thickness.
+    assert np.all(np.minimum(z, thickness - z) >= 0.38 * thickness)
+    without = sample_contacts(obj, 44, np.random.default_rng(0), narrow_regions=False)
+    assert not np.any(np.abs(without.normals[:, 2]) < 1e-9)  # before: faces only

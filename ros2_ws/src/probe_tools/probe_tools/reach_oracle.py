@@ -33,8 +33,13 @@ DENSE_CONTACTS = 300
 #: Spacing and edge clearance of the dense set, as fractions of the object radius.
 DENSE_SPACING = 0.04
 DENSE_CLEARANCE = 0.01
-#: Force-closure tests per orientation before the oracle gives up (answer None).
-MAX_FC_TESTS = 200_000
+#: Candidate triples per idle probe beyond which a random draw of that many is tested
+#: (a "no" is then not proven: the answer is None, counted as possible).
+MAX_CANDIDATES = 300_000
+#: Force-closure tests per candidate set.
+MAX_FC_TESTS = 100_000
+#: Random candidates tried first per idle probe.
+_RANDOM_DRAW = 4096
 #: Candidate triples tested for force closure at once.
 _CHUNK = 4096
 
@@ -122,38 +127,57 @@ class DenseOracle:
         Returns
         -------
         bool or None
-            None when :data:`MAX_FC_TESTS` force-closure tests did not settle it.
+            None when the candidates were too many to test them all and none of those
+            tested was eligible.
         """
         R = Rotation.from_quat(quat).as_matrix()
         normals = self.normals
         margin = (self.axes @ R) @ normals.T - np.sin(self.phi_l)[:, None]  # (4, n)
         acc = [np.flatnonzero(margin[k] >= 0.0) for k in range(4)]
         points_world = self.points @ R.T
-        tested = 0
-        for idle in range(4):
-            active = [k for k in range(4) if k != idle]
-            if any(len(acc[k]) == 0 for k in active):
-                continue
-            grids = np.meshgrid(*(acc[k] for k in active), indexing="ij")
-            c = np.stack([g.ravel() for g in grids], axis=1)
-            c = c[(c[:, 0] != c[:, 1]) & (c[:, 0] != c[:, 2]) & (c[:, 1] != c[:, 2])]
-            ok = np.ones(len(c), dtype=bool)
-            for u, v in ((0, 1), (0, 2), (1, 2)):
-                ka, kb = active[u], active[v]
-                d = points_world[c[:, v]] - points_world[c[:, u]]
-                ok &= ~cones.cones_intersect(
-                    d, self.axes[ka], self.axes[kb], self.half[ka], self.half[kb]
-                )
-            c = c[ok]
-            if len(c) == 0:
-                continue
-            triples = np.unique(np.sort(c, axis=1), axis=0)
-            triples = triples[rng.permutation(len(triples))]
-            for lo in range(0, len(triples), _CHUNK):
-                chunk = triples[lo : lo + _CHUNK]
-                if self._force_closure(chunk).any():
-                    return True
-                tested += len(chunk)
-                if tested >= MAX_FC_TESTS:
-                    return None
+        options = [
+            [k for k in range(4) if k != idle]
+            for idle in range(4)
+            if all(len(acc[k]) > 0 for k in range(4) if k != idle)
+        ]
+        # First a random draw of candidates (most graspable orientations answer here),
+        # then every candidate, up to MAX_CANDIDATES per idle probe.
+        for active in options:
+            c = np.stack([rng.choice(acc[k], size=_RANDOM_DRAW) for k in active], axis=1)
+            if self._any_eligible(c, active, points_world, rng):
+                return True
+        undecided = False
+        for active in options:
+            sizes = [len(acc[k]) for k in active]
+            if int(np.prod(sizes)) > MAX_CANDIDATES:
+                undecided = True
+                c = np.stack([rng.choice(acc[k], size=MAX_CANDIDATES) for k in active], axis=1)
+            else:
+                grids = np.meshgrid(*(acc[k] for k in active), indexing="ij")
+                c = np.stack([g.ravel() for g in grids], axis=1)
+            if self._any_eligible(c, active, points_world, rng):
+                return True
+        return None if undecided else False
+
+    def _any_eligible(self, c, active, points_world, rng) -> bool:
+        """Whether any ordered contact triple ``c`` (m, 3) for probes ``active`` is eligible."""
+        c = c[(c[:, 0] != c[:, 1]) & (c[:, 0] != c[:, 2]) & (c[:, 1] != c[:, 2])]
+        ok = np.ones(len(c), dtype=bool)
+        for u, v in ((0, 1), (0, 2), (1, 2)):
+            ka, kb = active[u], active[v]
+            d = points_world[c[:, v]] - points_world[c[:, u]]
+            ok &= ~cones.cones_intersect(
+                d, self.axes[ka], self.axes[kb], self.half[ka], self.half[kb]
+            )
+        c = c[ok]
+        if len(c) == 0:
+            return False
+        triples = np.unique(np.sort(c, axis=1), axis=0)
+        triples = triples[rng.permutation(len(triples))][:MAX_FC_TESTS]
+        lo, chunk = 0, 32  # small first chunks: an eligible grasp is usually among them
+        while lo < len(triples):
+            if self._force_closure(triples[lo : lo + chunk]).any():
+                return True
+            lo += chunk
+            chunk = min(2 * chunk, _CHUNK)
         return False

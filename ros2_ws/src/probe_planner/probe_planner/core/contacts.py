@@ -224,6 +224,7 @@ def sample_contacts(
     flat_tolerance: float = DEFAULT_FLAT_TOLERANCE,
     sharp_angle: float = DEFAULT_SHARP_ANGLE,
     max_region_share: float = DEFAULT_MAX_REGION_SHARE,
+    narrow_regions: bool = True,
 ) -> ContactSet:
     """Sample contact points where the tangent plane supports the object.
 
@@ -249,6 +250,9 @@ def sample_contacts(
     max_region_share : float
         Largest fraction of ``n_target`` one region takes while other regions can still
         take points (keeps points off a single large face).
+    narrow_regions : bool
+        Regions narrower than twice ``edge_clearance`` (rims of thin plates, narrow faces)
+        keep a clearance of their own (:func:`region_clearance`) instead of none at all.
 
     Returns
     -------
@@ -304,7 +308,7 @@ def sample_contacts(
         plane_tol=PLANE_TOL_FRACTION * radius,
         excluded_faces=obj.synthetic_faces,
     )
-    cand = _candidates(mesh, regions, spacing, clearance, rng)
+    cand = _candidates(mesh, regions, spacing, clearance, rng, narrow_regions)
     chosen = _select(cand, regions, n_target, spacing, share)
 
     # Ids grouped by region (flat regions first), in pick order within a region.
@@ -632,6 +636,7 @@ def _candidates(
     spacing: float,
     clearance: float,
     rng: np.random.Generator,
+    narrow_regions: bool = True,
 ) -> _Candidates:
     """Grid candidates on flat regions, random candidates on curved ones, edge-filtered."""
     tri = np.asarray(mesh.triangles)
@@ -643,7 +648,7 @@ def _candidates(
     n_regions = len(regions.region_area)
     usable = np.zeros(n_regions)
     for r, faces in enumerate(_group_lists(regions.face_region, n_regions)):
-        clear_r = region_clearance(regions, r, clearance)
+        clear_r = region_clearance(regions, r, clearance) if narrow_regions else clearance
         if regions.region_flat[r]:
             # Grid of step min_spacing; regions narrower than the grid (chamfer strips)
             # get a finer grid only when no coarse grid point clears the edges.
