@@ -62,7 +62,7 @@ RUN python3 -m venv --system-site-packages "${PROBE_VENV}" \
         pillow==13.0.0 \
         fast-simplification==0.2.0
 
-# The venv's python first on PATH (python3 -m probe_cell.review etc. use it); matplotlib
+# The venv's python first on PATH (python3 -m probe_cell.review.render etc. use it); matplotlib
 # without a display.
 ENV PATH="${PROBE_VENV}/bin:${PATH}" \
     MPLBACKEND=Agg

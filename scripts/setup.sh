@@ -5,9 +5,10 @@
 #   2. install requirements.txt (+ constraints.txt) unless a stamp records that exact set;
 #   3. build the probe_msgs interface package (ros2_ws/src/probe_msgs_py) with plain CMake
 #      against the venv and install it into the venv root, unless its sources are unchanged;
-#   4. install the ROS Python packages (probe_planner, probe_driver_sim, and any other
-#      ament_python package under ros2_ws/src) editable, so their console scripts are in
-#      .venv/bin;
+#   4. install every ament_python package under ros2_ws/src (probe_common, probe_planner,
+#      probe_driver, probe_driver_sim, probe_executive, probe_cell, probe_tools) editable, in
+#      one pip command (--no-deps: the order does not matter), so their console scripts are
+#      in .venv/bin;
 #   5. install Chromium (Debian package) for the review page's browser test, where it can.
 #
 # Stamps live in .venv/.probe-setup/; delete that folder (or .venv) to force a full redo.
@@ -153,7 +154,7 @@ if [[ "$(cat "$state/python-packages.sha256" 2>/dev/null)" != "$py_hash" ]]; the
 fi
 
 # ---------------------------------------------------------------------------------------
-# 5. A headless browser for the review page's test (tests/test_review_page.py): Chromium
+# 5. A headless browser for the review page's test (tests/integration/test_review.py): Chromium
 #    from Debian's packages, where this runs as root with apt-get. Never fatal: without a
 #    browser that test skips and says why. PROBE_SETUP_NO_BROWSER=1 skips this step.
 if [[ "${PROBE_SETUP_NO_BROWSER:-0}" != 1 ]] && ! command -v chromium >/dev/null \

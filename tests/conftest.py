@@ -398,8 +398,8 @@ def stages():
 @pytest.fixture(scope="module")
 def home(stages):
     """The driver's home tips, shape (4, 3), world [µm], from the shipped settings."""
+    from probe_driver.stages import home_tips_world
     from probe_driver_sim.config import load_driver_settings
-    from probe_driver_sim.stages import home_tips_world
 
     settings = load_driver_settings()
     return home_tips_world(stages, settings.home_center, settings.home_distance)
@@ -644,7 +644,6 @@ CAM_GOAL = (0.0, 0.5196152, 0.6928203, 0.5)
 def cam_planner(tmp_path_factory):
     """A planner on the bundled cam, default parameters (its graph builds in ~7 s)."""
     from probe_common.probes import default_probe_set
-
     from probe_planner.core.objects import load_bundled
     from probe_planner.core.params import PlannerParams
     from probe_planner.core.planner import Planner
@@ -656,26 +655,20 @@ def cam_planner(tmp_path_factory):
 def driver_plan_of(planner: Any, plan: Any, plan_id: str = "p") -> Any:
     """A core plan as the driver receives it (through the plan message, as on /execute)."""
     require_module("probe_msgs.msg")
-    from builtin_interfaces.msg import Time
+    from probe_tools.driver_plans import driver_plan_from_plan
 
-    from probe_driver_sim.conversions import driver_plan_from_msg
-    from probe_planner.conversions import plan_msg_from_plan
-
-    msg = plan_msg_from_plan(
+    return driver_plan_from_plan(
         plan,
-        "world",
-        Time(),
         plan_id,
         object_radius=planner.obj.radius,
         retract_distances=[p.retract_distance for p in planner.probes],
     )
-    return driver_plan_from_msg(msg)
 
 
 @pytest.fixture(scope="session")
 def cam_driver_plan(cam_planner):
     """The cam's 120° reorientation from home, as a DriverPlan."""
-    from probe_planner.core.planner import PlanRequest
+    from probe_planner.core.request import PlanRequest
 
     plan = cam_planner.plan(PlanRequest(start_orientation=(0, 0, 0, 1), goal_orientation=CAM_GOAL))
     return driver_plan_of(cam_planner, plan, "cam-120")

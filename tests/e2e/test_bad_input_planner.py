@@ -122,7 +122,6 @@ def _find_grasps(cache_dir: Path) -> dict:
     """A non-force-closure triple and an inaccessible (but force-closure) one at the
     identity, from the core's own explanation on the graph the node cached."""
     from probe_common.probes import default_probe_set
-
     from probe_planner.core.objects import load_bundled
     from probe_planner.core.params import PlannerParams
     from probe_planner.core.planner import Planner as CorePlanner

@@ -47,7 +47,7 @@ def demo(tmp_path_factory, cache_dir):
 
 
 def test_probe_cell_runs_records_and_reviews(demo):
-    from probe_cell.mcap_io import iter_decoded_messages, read_metadata
+    from probe_cell.mcap_io.reader import iter_decoded_messages, read_metadata
     from probe_cell.recorder import CELL_TOPICS
 
     out, text = demo
@@ -111,7 +111,7 @@ def test_probe_cell_stopped_by_a_signal_cancels_and_leaves_a_complete_recording(
     python_process, ros_import, tmp_path, cache_dir, signum
 ):
     ros_import("probe_msgs.msg")
-    from probe_cell.mcap_io import iter_decoded_messages
+    from probe_cell.mcap_io.reader import iter_decoded_messages
 
     out = tmp_path / "stopped"
     child = python_process(
@@ -144,9 +144,8 @@ def _pose(marker) -> tuple[float, ...]:
 
 
 def _scenes_by_stamp(data: bytes) -> dict[int, object]:
+    from probe_cell.mcap_io.reader import iter_decoded_messages
     from probe_common.stamps import ns_from_stamp as stamp_ns
-
-    from probe_cell.mcap_io import iter_decoded_messages
 
     out = {}
     for _, msg in iter_decoded_messages(data, topics=["/scene"]):
@@ -156,7 +155,7 @@ def _scenes_by_stamp(data: bytes) -> dict[int, object]:
 
 
 def test_probe_scene_adds_the_same_scenes_to_a_recording_offline(demo, tmp_path):
-    from probe_cell.mcap_io import iter_raw_messages, read_attachments, read_metadata
+    from probe_cell.mcap_io.reader import iter_raw_messages, read_attachments, read_metadata
     from probe_cell.scene_node import main
 
     out, _ = demo
@@ -201,7 +200,7 @@ def test_probe_scene_adds_the_same_scenes_to_a_recording_offline(demo, tmp_path)
 
 
 def test_probe_scene_offline_refuses_bad_input(demo, tmp_path, capsys):
-    from probe_cell.mcap_io import CdrMcapWriter
+    from probe_cell.mcap_io.writer import CdrMcapWriter
     from probe_cell.scene_node import main
 
     out, _ = demo
@@ -228,10 +227,13 @@ def test_demo_recording_is_rosbag2_complete_and_on_the_motions_time(demo):
     """QoS on every channel (read by the mcap reader and by
     rosbags as a rosbag2 storage), ``clock: sim``, and the recorded span of motion equals
     the driver's reported motion time within 2 %."""
-    from probe_common.stamps import ns_from_stamp as stamp_ns
-
-    from probe_cell.mcap_io import iter_decoded_messages, read_channel_metadata, read_metadata
+    from probe_cell.mcap_io.reader import (
+        iter_decoded_messages,
+        read_channel_metadata,
+        read_metadata,
+    )
     from probe_cell.rosbag2_qos import parse_offered_qos_profiles
+    from probe_common.stamps import ns_from_stamp as stamp_ns
 
     out, _ = demo
     path = out / "run.mcap"

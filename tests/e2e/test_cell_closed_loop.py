@@ -76,7 +76,7 @@ def _last_two(text: str) -> tuple[str, float]:
 
 
 def test_closed_loop_cell_replans_after_the_slip_and_reaches_the_goal(tmp_path, cache_dir):
-    from probe_cell.mcap_io import iter_decoded_messages
+    from probe_cell.mcap_io.reader import iter_decoded_messages
 
     out = tmp_path / "closed"
     rc, text = _cell(out, cache_dir, "--closed-loop")

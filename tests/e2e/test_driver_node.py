@@ -15,9 +15,9 @@ import signal
 import numpy as np
 import pytest
 from conftest import wait_for
-from probe_common.stamps import ns_from_stamp
 from scipy.spatial.transform import Rotation
 
+from probe_common.stamps import ns_from_stamp
 from probe_driver_sim.synthetic import cube_contacts, default_synthetic_plan, synthetic_plan
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
@@ -41,7 +41,7 @@ def cell(driver_cell):
 
 
 def _send(cell, plan):
-    from probe_driver_sim.conversions import plan_msg_from_driver_plan
+    from probe_driver.conversions import plan_msg_from_driver_plan
 
     cell.execute.publish(plan_msg_from_driver_plan(plan))
 
@@ -193,8 +193,7 @@ def test_console_script_starts_and_stops_on_sigint(python_process, ros_import):
 def test_plan_message_round_trip_and_units(ros_import, stages):
     ros_import("probe_msgs.msg")
     from probe_common.rotations import probe_quaternion_from_axis
-
-    from probe_driver_sim.conversions import (
+    from probe_driver.conversions import (
         driver_plan_from_msg,
         plan_msg_from_driver_plan,
         pose_array_from_tips,

@@ -30,6 +30,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
 from probe_common.stamps import ns_from_stamp
 
 RATE = 100.0  # the driver's default control rate [Hz]
@@ -81,9 +82,9 @@ def test_no_gap_while_plans_are_checked(
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Empty
 
-    from probe_driver_sim.conversions import plan_msg_from_driver_plan
-    from probe_driver_sim.plan_records import DriverState
-    from probe_driver_sim.validation import prepare_execution
+    from probe_driver.conversions import plan_msg_from_driver_plan
+    from probe_driver.plan_records import DriverState
+    from probe_driver.validation import prepare_execution
 
     accepted = _heavy_plan(stages, "accepted")
     late_reject = _heavy_plan(stages, "late-reject", leave_stages=True)

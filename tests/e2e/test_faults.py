@@ -25,13 +25,13 @@ import numpy as np
 import pytest
 from conftest import wait_for
 
+from probe_driver.errors import DriverConfigError
 from probe_driver_sim.driver import (
     STARTED_MESSAGE,
     DriverSnapshot,
     ExecutionState,
     restart_message,
 )
-from probe_driver_sim.errors import DriverConfigError
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 
@@ -134,10 +134,10 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
 ):
     ros_import("probe_msgs.msg")
     from geometry_msgs.msg import PoseArray, PoseStamped
-    from probe_common.stamps import ns_from_stamp as stamp_ns
     from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 
-    from probe_driver_sim.conversions import plan_msg_from_driver_plan
+    from probe_common.stamps import ns_from_stamp as stamp_ns
+    from probe_driver.conversions import plan_msg_from_driver_plan
     from probe_driver_sim.synthetic import default_synthetic_plan
 
     # Slow enough that plan-a is still running when the kill lands, even if this process
@@ -286,7 +286,7 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
 
     from probe_cell.cell import DEFAULT_GOAL
     from probe_planner.conversions import PlanOverrides, plan_srv_request_from_request
-    from probe_planner.core.planner import PlanRequest
+    from probe_planner.core.request import PlanRequest
 
     cache = tmp_path / "cache"
     args = [
@@ -365,7 +365,7 @@ def test_sigterm_records_every_message_already_delivered(
     ros_import("probe_msgs.msg")
     from geometry_msgs.msg import Pose, PoseArray
 
-    from probe_cell.mcap_io import iter_raw_messages
+    from probe_cell.mcap_io.reader import iter_raw_messages
     from probe_cell.recorder import recording_qos
     from probe_tools.load_bench import seq_from_cdr
 

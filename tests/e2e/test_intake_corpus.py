@@ -33,7 +33,7 @@ import pytest
 import trimesh
 from conftest import planner_process
 
-from probe_planner.core.cli import main as probe_plan
+from probe_planner.cli.plan import main as probe_plan
 from probe_planner.core.objects import make_cam
 
 pytestmark = [pytest.mark.slow, pytest.mark.timeout(900)]

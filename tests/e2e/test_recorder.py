@@ -4,7 +4,7 @@ In-process: a publisher node and the recorder share a private context; what come
 through the mcap reader + mcap_ros2 decoder is compared with what was published, message
 by message, and the stored bytes with ``rclpy.serialization.serialize_message`` (the
 recorder must not re-serialise). Cross-process: SIGTERM must leave a complete file,
-SIGKILL a file from which ``probe-recorder recover`` gets back all but the last chunk.
+SIGKILL a file from which ``probe-mcap-recover`` gets back all but the last chunk.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import pytest
 from mcap.reader import make_reader
 
 from probe_cell.errors import RecordingError
-from probe_cell.mcap_io import (
+from probe_cell.mcap_io.reader import (
     iter_decoded_messages,
     iter_raw_messages,
     read_attachments,
@@ -328,7 +328,7 @@ def test_sigkill_leaves_a_file_recover_repairs(ros_context, msgs, python_process
     with pytest.raises(RecordingError, match="probe-mcap-recover"):
         list(iter_raw_messages(path))  # no footer: unreadable as such
     fixed = tmp_path / "fixed.mcap"
-    fixer = python_process(["-m", "probe_cell.recorder", "recover", str(path), str(fixed)])
+    fixer = python_process(["-m", "probe_cell.mcap_io.recover", str(path), str(fixed)])
     assert fixer.popen.wait(timeout=30) == 0, fixer.output()
     assert "recovered" in fixer.output()
     indices = _indices(fixed)

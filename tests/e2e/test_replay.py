@@ -12,7 +12,7 @@ import pytest
 from conftest import wait_for
 
 from probe_cell.errors import RecordingError
-from probe_cell.mcap_io import CdrMcapWriter
+from probe_cell.mcap_io.writer import CdrMcapWriter
 
 pytestmark = pytest.mark.ros
 

@@ -416,8 +416,9 @@ def test_markers_place_the_object_where_the_pose_says(conversions, scale):
 
 def test_state_names_follow_the_message_constants(ros_import):
     ros_import("probe_msgs.msg")
-    from probe_common.execution import EXECUTION_STATE_NAMES, execution_state_name
     from probe_msgs.msg import ExecutionStatus
+
+    from probe_common.execution import EXECUTION_STATE_NAMES, execution_state_name
 
     for value, name in enumerate(EXECUTION_STATE_NAMES):
         assert getattr(ExecutionStatus, f"STATE_{name.upper()}") == value
@@ -440,13 +441,13 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
     ros_import("probe_msgs.srv")
     ros_import("visualization_msgs.msg")
     from geometry_msgs.msg import Quaternion
-    from probe_common.stamps import ns_from_stamp as stamp_ns
     from probe_msgs.msg import ExecutionStatus
     from probe_msgs.srv import Plan
     from rclpy.parameter import Parameter
     from visualization_msgs.msg import Marker, MarkerArray
 
     from probe_cell.scene_node import SceneNode
+    from probe_common.stamps import ns_from_stamp as stamp_ns
     from probe_planner.node import PlannerNode
 
     cell = driver_cell(time_scale=20.0)

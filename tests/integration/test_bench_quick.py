@@ -13,7 +13,7 @@ import math
 
 import pytest
 
-from probe_tools import bench
+from probe_tools import bench, bench_report
 
 
 def _load(path):
@@ -122,8 +122,8 @@ def test_core_quick(tmp_path, capsys):
 def test_doc_section_replaced_not_duplicated(tmp_path):
     doc = tmp_path / "b.md"
     doc.write_text("# Title\n\nhand-written intro\n")
-    bench.write_doc_section(doc, "x", "first")
-    bench.write_doc_section(doc, "x", "second")
+    bench_report.write_doc_section(doc, "x", "first")
+    bench_report.write_doc_section(doc, "x", "second")
     text = doc.read_text()
     assert text.count("<!-- BEGIN probe-bench x -->") == 1
     assert "second" in text and "first" not in text and "hand-written intro" in text

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from probe_planner.core.cli import main
+from probe_planner.cli.plan import main
 
 GOAL = "0,0.5196152,0.6928203,0.5"  # 120° about (0, 0.6, 0.8)
 

@@ -14,19 +14,20 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from probe_common.probes import default_probe_set
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.transform import Rotation
 
+from probe_common.probes import default_probe_set
+from probe_planner.analysis.layouts import candidate_layouts, probe_set_with_axes
 from probe_planner.core.contacts import ContactSet
 from probe_planner.core.diagnosis import FailureKind, NoPathDiagnosis, no_plan_document
 from probe_planner.core.errors import IneligibleGraspError, MeshError, NoPathError
-from probe_planner.core.layouts import candidate_layouts, probe_set_with_axes
 from probe_planner.core.mesh import load_object
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import plan_to_json
-from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.planner import Planner
+from probe_planner.core.request import PlanRequest
 from probe_planner.core.transitions import gait_pairs
 
 IDENTITY = (0.0, 0.0, 0.0, 1.0)

@@ -17,15 +17,15 @@ import dataclasses
 
 import numpy as np
 import pytest
-from probe_common.cones import cones_intersect
 from scipy.spatial.transform import Rotation
 
-from probe_driver_sim.errors import PlanRejectedError
-from probe_driver_sim.plan_records import DriverState
-from probe_driver_sim.profiles import linear_profile
-from probe_driver_sim.segments import LinearSegment, RotateSegment
-from probe_driver_sim.trajectory import Trajectory, build_trajectory
-from probe_driver_sim.validation import cone_problems, prepare_execution
+from probe_common.cones import cones_intersect
+from probe_driver.errors import PlanRejectedError
+from probe_driver.plan_records import DriverState
+from probe_driver.profiles import linear_profile
+from probe_driver.segments import LinearSegment, RotateSegment
+from probe_driver.trajectory import Trajectory, build_trajectory
+from probe_driver.validation import cone_problems, prepare_execution
 
 APEX_EXCLUSION_UM = 1.0  # surface points this close to a holding probe's apex are its contact
 DEPTH_TOL_UM = 1e-3
@@ -107,14 +107,12 @@ def _real_plans(name, n_goals, tmp_path_factory, extra_goals=()):
     require = pytest.importorskip
     require("probe_msgs.msg")
     from probe_common.probes import default_probe_set
-    from rclpy.time import Time
-
-    from probe_driver_sim.conversions import driver_plan_from_msg
-    from probe_planner.conversions import plan_msg_from_plan
     from probe_planner.core.errors import NoPathError
     from probe_planner.core.objects import load_bundled
     from probe_planner.core.params import PlannerParams
-    from probe_planner.core.planner import Planner, PlanRequest
+    from probe_planner.core.planner import Planner
+    from probe_planner.core.request import PlanRequest
+    from probe_tools.driver_plans import driver_plan_from_plan
 
     obj = load_bundled(name)
     probes = default_probe_set()
@@ -127,15 +125,14 @@ def _real_plans(name, n_goals, tmp_path_factory, extra_goals=()):
             plan = planner.plan(PlanRequest((0.0, 0.0, 0.0, 1.0), tuple(goal)))
         except NoPathError:
             continue
-        msg = plan_msg_from_plan(
-            plan,
-            "world",
-            Time().to_msg(),
-            f"{name}-{i}",
-            object_radius=obj.radius,
-            retract_distances=[p.retract_distance for p in probes],
+        plans.append(
+            driver_plan_from_plan(
+                plan,
+                f"{name}-{i}",
+                object_radius=obj.radius,
+                retract_distances=[p.retract_distance for p in probes],
+            )
         )
-        plans.append(driver_plan_from_msg(msg))
     return obj, probes, plans
 
 
@@ -186,7 +183,7 @@ def _sweep(stages, home, height_um: float):
 
 
 def test_cone_interlock_is_rigorous_between_samples(stages, home, monkeypatch):
-    from probe_driver_sim import validation
+    from probe_driver import validation
     from probe_driver_sim.synthetic import default_synthetic_plan
 
     plan = dataclasses.replace(default_synthetic_plan(stages), probe_half_angles=np.full(4, 0.5))

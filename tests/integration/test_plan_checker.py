@@ -11,12 +11,13 @@ import json
 
 import numpy as np
 import pytest
-from probe_common.probes import default_probe_set
 
+from probe_common.probes import default_probe_set
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import plan_to_json
-from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.planner import Planner
+from probe_planner.core.request import PlanRequest
 from probe_tools.plan_check import PlanCheckError, check_plan
 
 

@@ -10,18 +10,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from probe_common.probes import default_probe_set
-from probe_common.steps import StepKind
 from scipy.spatial.transform import Rotation
 
-from probe_planner.core import graph_cache
+from probe_common.probes import default_probe_set
+from probe_common.steps import StepKind
+from probe_planner.core import cell_spec, graph_cache
 from probe_planner.core.eligibility import cones_free_static
 from probe_planner.core.errors import CacheError, IneligibleGraspError, NoPathError
 from probe_planner.core.grasp_catalogue import PAIR_CODE
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import plan_to_json
-from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.planner import Planner
+from probe_planner.core.request import PlanRequest
 from probe_planner.core.search import dijkstra_reference
 from probe_planner.core.transitions import gait_pairs
 
@@ -122,7 +123,7 @@ def test_cached_graph_reloads_identically(planner, cache_dir):
 
 def test_cache_key_names_every_input_and_a_foreign_file_is_refused(planner, cache_dir, tmp_path):
     c = planner.cell
-    spec = graph_cache.CellSpec(
+    spec = cell_spec.CellSpec(
         points_object=c.points_object.tolist(),  # lists and arrays name the same graph
         normals_object=c.normals_object,
         axes_world=c.axes_world,

@@ -18,9 +18,8 @@ from PIL import Image
 from scipy.spatial.transform import Rotation
 
 from probe_cell.errors import RecordingError
-from probe_cell.mcap_io import CdrMcapWriter, run_metadata
-from probe_cell.review import render_review
-from probe_cell.review_data import (
+from probe_cell.mcap_io.writer import CdrMcapWriter, run_metadata
+from probe_cell.review.data import (
     StepSegment,
     clock_description,
     format_force_un,
@@ -32,14 +31,15 @@ from probe_cell.review_data import (
     status_at,
     step_segments,
 )
-from probe_cell.review_timeline import (
+from probe_cell.review.render import render_review
+from probe_cell.review.timeline import (
     APPROACH_SHARE,
     TAIL_SHARE,
     TimeWarp,
     frame_indices,
     label_lanes,
 )
-from probe_cell.review_view import view_payload
+from probe_cell.review.view import view_payload
 from probe_cell.scene import ProbeRole, object_geometry
 from probe_cell.schemas import message_definition
 from probe_planner.core.params import PlannerParams
@@ -478,7 +478,7 @@ def test_label_lanes_never_overlap_and_use_the_fewest_rows():
 def test_a_tampered_three_js_is_refused(tmp_path, monkeypatch):
     import shutil
 
-    from probe_cell import review_page
+    from probe_cell.review import page as review_page
 
     copy = tmp_path / "three"
     shutil.copytree(review_page.THREE_DIR, copy)
@@ -533,7 +533,7 @@ def test_recording_without_poses_is_refused():
 
 
 def test_review_cli(recording, tmp_path, capsys):
-    from probe_cell.review import main
+    from probe_cell.review.render import main
 
     path = tmp_path / "run.mcap"
     path.write_bytes(recording[0])

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 import trimesh
-from probe_common.rotations import geodesic_angle, nearest_orientations
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
+from probe_common.rotations import geodesic_angle, nearest_orientations
 from probe_planner.core.errors import ConfigError, InvalidRequestError
 from probe_planner.core.sampling import (
     OrientationSet,

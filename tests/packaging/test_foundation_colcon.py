@@ -52,7 +52,14 @@ def test_colcon_build_of_the_workspace(tmp_path: Path) -> None:
         ignore=shutil.ignore_patterns("*.egg-info", "__pycache__", "build", "install", "log"),
     )
     packages = sorted(p.parent.name for p in (ws / "src").glob("*/package.xml"))
-    assert {"probe_msgs_py", "probe_common", "probe_planner", "probe_driver_sim"} <= set(packages)
+    expected = {
+        "probe_msgs_py",
+        "probe_common",
+        "probe_planner",
+        "probe_driver",
+        "probe_driver_sim",
+    }
+    assert expected <= set(packages)
 
     result = subprocess.run(
         [
@@ -85,6 +92,7 @@ def test_colcon_build_of_the_workspace(tmp_path: Path) -> None:
     install = ws / "install"
     # ros2 run's layout: executables in lib/<package>, from setup.cfg's install_scripts.
     assert (install / "probe_planner" / "lib" / "probe_planner" / "probe-plan").is_file()
+    assert (install / "probe_driver" / "share" / "probe_driver" / "package.xml").is_file()
     assert (install / "probe_driver_sim" / "share" / "probe_driver_sim" / "package.xml").is_file()
     index = install / "probe_msgs" / "share" / "ament_index" / "resource_index"
     assert (index / "rosidl_interfaces" / "probe_msgs").is_file()

@@ -44,7 +44,7 @@ def cell(request, driver_cell):
 
 
 def _msg(plan):
-    from probe_driver_sim.conversions import plan_msg_from_driver_plan
+    from probe_driver.conversions import plan_msg_from_driver_plan
 
     return plan_msg_from_driver_plan(plan)
 
@@ -334,7 +334,7 @@ def test_empty_plan_id_is_rejected(cell, stages, home):
 
 
 def test_over_long_plan_id_is_rejected_and_clipped(cell, stages, home):
-    from probe_driver_sim.conversions import MAX_PLAN_ID_LENGTH
+    from probe_driver.conversions import MAX_PLAN_ID_LENGTH
 
     plan_id = "p" * 100_000
     clipped = plan_id[:MAX_PLAN_ID_LENGTH] + "..."
@@ -364,7 +364,7 @@ def huge_plan(stages):
 def test_huge_plan_is_rejected_by_its_size_before_it_is_read(
     cell, huge_plan, home, stages, monkeypatch
 ):
-    from probe_driver_sim.conversions import MAX_PLAN_BYTES
+    from probe_driver.conversions import MAX_PLAN_BYTES
 
     # Deserialising 100 000 steps would take rclpy ~6 s and stall the control loop: the
     # size check must come first. A spy on the node's plan acceptor (which deserialises, in
@@ -424,7 +424,7 @@ def test_plan_id_is_read_from_serialized_bytes(ros_import, stages):
     ros_import("probe_msgs.msg")
     from rclpy.serialization import serialize_message
 
-    from probe_driver_sim.conversions import MAX_PLAN_ID_LENGTH, plan_id_from_serialized
+    from probe_driver.conversions import MAX_PLAN_ID_LENGTH, plan_id_from_serialized
 
     msg = _good_msg(stages)
     for frame_id in ("", "w", "wo", "wor", "world", "a/longer/frame"):

@@ -23,6 +23,10 @@ require_module("probe_msgs.srv")
 
 from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Point, Quaternion, Vector3  # noqa: E402
+from probe_msgs.msg import GraphStats as GraphStatsMsg  # noqa: E402
+from probe_msgs.msg import ManipulationStep  # noqa: E402
+from probe_msgs.srv import Plan as PlanSrv  # noqa: E402
+
 from probe_common.ros.geometry_conversions import (  # noqa: E402
     direction_from_msg,
     displacement_from_msg,
@@ -39,10 +43,6 @@ from probe_common.ros.geometry_conversions import (  # noqa: E402
 )
 from probe_common.rotations import checked_quaternion  # noqa: E402
 from probe_common.steps import StepKind  # noqa: E402
-from probe_msgs.msg import GraphStats as GraphStatsMsg  # noqa: E402
-from probe_msgs.msg import ManipulationStep  # noqa: E402
-from probe_msgs.srv import Plan as PlanSrv  # noqa: E402
-
 from probe_planner.conversions import (  # noqa: E402
     DEFAULT_RETRACT_DISTANCE,
     PlanOverrides,
@@ -68,7 +68,7 @@ from probe_planner.core.plan import (  # noqa: E402
     plan_from_json,
     plan_to_dict,
 )
-from probe_planner.core.planner import PlanRequest  # noqa: E402
+from probe_planner.core.request import PlanRequest  # noqa: E402
 
 TETRA = np.array([[1, 1, 1], [-1, -1, 1], [-1, 1, -1], [1, -1, -1]], dtype=float) / math.sqrt(3)
 
@@ -626,8 +626,9 @@ def test_vector3_of_an_axis_is_not_scaled():
 
 
 def test_shared_step_kinds_and_states_follow_the_messages():
-    from probe_common.execution import ExecutionPhase, ExecutionState
     from probe_msgs.msg import ExecutionStatus
+
+    from probe_common.execution import ExecutionPhase, ExecutionState
 
     for kind in StepKind:
         assert getattr(ManipulationStep, f"KIND_{kind.name}") == kind.code

@@ -21,16 +21,15 @@ from mcap_ros2._dynamic import generate_dynamic, serialize_dynamic
 from mcap_ros2._vendor.rosidl_adapter.parser import parse_message_string
 
 from probe_cell.errors import MessageDefinitionError, RecordingError
-from probe_cell.mcap_io import (
-    CdrMcapWriter,
+from probe_cell.mcap_io.reader import (
     iter_decoded_messages,
     iter_raw_messages,
     read_attachments,
     read_metadata,
-    recover,
-    recover_main,
-    run_metadata,
 )
+from probe_cell.mcap_io.recover import main as recover_main
+from probe_cell.mcap_io.recover import recover
+from probe_cell.mcap_io.writer import CdrMcapWriter, run_metadata
 from probe_cell.schemas import (
     SEPARATOR,
     field_types,

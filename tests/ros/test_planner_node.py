@@ -88,7 +88,7 @@ def cell(tmp_path_factory):
 
     from probe_planner.conversions import PlanOverrides
     from probe_planner.core.errors import NoPathError
-    from probe_planner.core.planner import PlanRequest
+    from probe_planner.core.request import PlanRequest
     from probe_planner.node import PlannerNode
 
     objects_dir = tmp_path_factory.mktemp("objects")
@@ -238,12 +238,12 @@ def test_the_message_fields_alone_describe_a_valid_plan(cell, plan_checker):
 
 
 def test_the_simulated_driver_accepts_the_plan(cell):
-    pytest.importorskip("probe_driver_sim.validation")
+    pytest.importorskip("probe_driver.validation")
+    from probe_driver.conversions import driver_plan_from_msg
+    from probe_driver.plan_records import DriverState
+    from probe_driver.stages import home_tips_world
+    from probe_driver.validation import plan_problems
     from probe_driver_sim.config import load_driver_settings, load_stages
-    from probe_driver_sim.conversions import driver_plan_from_msg
-    from probe_driver_sim.plan_records import DriverState
-    from probe_driver_sim.stages import home_tips_world
-    from probe_driver_sim.validation import plan_problems
 
     plan = _assert_valid_plan(cell, cell.call(plan_request(cell.goal)))
     stages = load_stages()

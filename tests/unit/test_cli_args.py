@@ -1,7 +1,7 @@
 """Command lines as users type them: one parser policy for every entry point.
 
 ``probe-plan``, ``probe-plan-client`` and ``probe-cell`` read --start/--goal (and the
-positions) with ``probe_planner.core.cli_args``: negative components after the option
+positions) with ``probe_planner.cli.args``: negative components after the option
 work, and the same text is accepted or refused the same way by all three.
 """
 
@@ -12,8 +12,8 @@ import math
 
 import pytest
 
-from probe_planner.core import cli as plan_cli
-from probe_planner.core.cli_args import ArgumentParser, quaternion_arg
+from probe_planner.cli import plan as plan_cli
+from probe_planner.cli.args import ArgumentParser, quaternion_arg
 
 START = "-0.4477,0.3610,-0.7105,0.4055"  # Haar-random, the form that used to fail
 GOAL = "-0.1,-0.2,-0.3,-0.9273618"  # every component negative

@@ -19,10 +19,10 @@ import math
 
 import numpy as np
 import pytest
-from probe_common.cones import cones_apart_along_rotation, cones_intersect
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
+from probe_common.cones import cones_apart_along_rotation, cones_intersect
 from probe_planner.core.errors import InvalidRequestError
 
 PHI = math.pi / 6

@@ -4,6 +4,7 @@ import ast
 from pathlib import Path
 
 import pytest
+
 from probe_common.ros.dds import apply_dds_defaults
 
 SRC = Path(__file__).resolve().parents[2] / "ros2_ws" / "src"

@@ -13,9 +13,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from probe_common.execution import ExecutionState
 from scipy.spatial.transform import Rotation
 
+from probe_common.execution import ExecutionState
+from probe_driver.errors import DriverConfigError
+from probe_driver.stages import home_tips_world
 from probe_driver_sim.disturbances import (
     PROFILE_NAMES,
     DisturbanceProfile,
@@ -26,8 +28,6 @@ from probe_driver_sim.disturbances import (
     load_profile,
 )
 from probe_driver_sim.driver import SimulatedDriver
-from probe_driver_sim.errors import DriverConfigError
-from probe_driver_sim.stages import home_tips_world
 
 
 def _cone_excess_brute_force(force, normal, mu, samples=20000):
@@ -187,7 +187,7 @@ def test_a_part_lost_fails_the_execution_with_the_reason(cam_driver_plan, stages
 def test_a_plan_from_the_true_pose_is_re_seated_only_when_disturbed(
     cam_planner, cam_driver_plan, stages
 ):
-    from probe_driver_sim.validation import prepare_execution
+    from probe_driver.validation import prepare_execution
 
     plan = cam_driver_plan
     profile = DisturbanceProfile(
@@ -208,7 +208,7 @@ def test_a_plan_from_the_true_pose_is_re_seated_only_when_disturbed(
     # A replan from the true pose with the held grasp (what the executive asks for).
     from conftest import CAM_GOAL, driver_plan_of
 
-    from probe_planner.core.planner import PlanRequest
+    from probe_planner.core.request import PlanRequest
 
     request = PlanRequest(
         start_orientation=tuple(held.true_orientation),
@@ -229,9 +229,8 @@ def test_a_plan_from_the_true_pose_is_re_seated_only_when_disturbed(
 
 def test_a_re_seat_keeps_the_true_pose_and_counts_the_grasp_fit_once():
     from probe_common.rotations import object_points_world
-
-    from probe_driver_sim.plan_records import DriverState
-    from probe_driver_sim.trajectory import static_sample
+    from probe_driver.plan_records import DriverState
+    from probe_driver.trajectory import static_sample
 
     dist = Disturbances(
         DisturbanceProfile(name="tips", tip_calibration_um=2.0), np.random.default_rng(0)

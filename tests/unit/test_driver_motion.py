@@ -14,28 +14,28 @@ import sys
 
 import numpy as np
 import pytest
-from probe_common.execution import ExecutionState
-from probe_common.rotations import probe_quaternion_from_axis
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
+from probe_common.execution import ExecutionState
+from probe_common.rotations import probe_quaternion_from_axis
+from probe_driver.errors import DriverConfigError, PlanRejectedError
+from probe_driver.plan_records import DriverState
+from probe_driver.profiles import TrapezoidProfile
+from probe_driver.segments import RotateSegment
+from probe_driver.stages import home_tips_world
+from probe_driver.trajectory import build_trajectory
+from probe_driver.validation import (
+    plan_problems,
+    prepare_execution,
+    trajectory_problems,
+)
 from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
 from probe_driver_sim.driver import SimulatedDriver
-from probe_driver_sim.errors import DriverConfigError, PlanRejectedError
-from probe_driver_sim.plan_records import DriverState
-from probe_driver_sim.profiles import TrapezoidProfile
-from probe_driver_sim.segments import RotateSegment
-from probe_driver_sim.stages import home_tips_world
 from probe_driver_sim.synthetic import (
     cube_contacts,
     default_synthetic_plan,
     synthetic_plan,
-)
-from probe_driver_sim.trajectory import build_trajectory
-from probe_driver_sim.validation import (
-    plan_problems,
-    prepare_execution,
-    trajectory_problems,
 )
 
 pytestmark = pytest.mark.timeout(60)
@@ -529,9 +529,9 @@ def test_probe_quaternion_takes_z_to_the_axis():
 def test_core_modules_import_no_ros():
     code = (
         "import sys, json\n"
-        "import probe_driver_sim.stages, probe_driver_sim.profiles, probe_driver_sim.plan_records\n"
-        "import probe_driver_sim.segments, probe_driver_sim.trajectory\n"
-        "import probe_driver_sim.validation, probe_driver_sim.driver\n"
+        "import probe_driver.stages, probe_driver.profiles, probe_driver.plan_records\n"
+        "import probe_driver.segments, probe_driver.trajectory\n"
+        "import probe_driver.validation, probe_driver_sim.driver\n"
         "import probe_driver_sim.config, probe_driver_sim.synthetic\n"
         "print(json.dumps(sorted(m for m in sys.modules if m.startswith(('rclpy', 'rosidl'))"
         " or m.endswith('_msgs') or '_msgs.' in m)))\n"

@@ -13,7 +13,10 @@ import math
 import numpy as np
 import pytest
 from conftest import CAM_GOAL
+from scipy.spatial.transform import Rotation
+
 from probe_common.steps import StepKind
+from probe_driver_sim.disturbances import DisturbanceProfile, load_profile
 from probe_executive.core import (
     CANCELLED,
     EXECUTING,
@@ -30,9 +33,6 @@ from probe_executive.core import (
     plan_deviation,
     step_orientations,
 )
-from scipy.spatial.transform import Rotation
-
-from probe_driver_sim.disturbances import DisturbanceProfile, load_profile
 from probe_tools.closed_loop import simulate
 
 GOAL = ReorientGoal("cam", (0.0, 0.0, 0.0, 1.0), CAM_GOAL)

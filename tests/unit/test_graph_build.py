@@ -68,7 +68,6 @@ def test_assemble_equals_a_lexicographic_sort(seed):
 def test_gait_pairs_in_runs_equal_gait_pairs_at_once(monkeypatch):
     """Runs of whole orientations give the same gait edges as one pass over all nodes."""
     from probe_common.probes import default_probe_set
-
     from probe_planner.core import transitions
     from probe_planner.core.eligibility import accessible_contacts, cones_free_static
     from probe_planner.core.objects import load_bundled

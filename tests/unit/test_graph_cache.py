@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from probe_planner.core.graph_cache import CACHE_VERSION, CellSpec
+from probe_planner.core.cell_spec import CACHE_VERSION, CellSpec
 from probe_planner.core.params import PlannerParams
 
 

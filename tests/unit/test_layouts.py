@@ -6,21 +6,21 @@ import math
 
 import numpy as np
 import pytest
-from probe_common.probes import default_probe_set, load_probe_set
 from scipy.spatial.transform import Rotation
 
-from probe_planner.core import layout_cli
-from probe_planner.core.errors import ConfigError, InvalidRequestError
-from probe_planner.core.layouts import (
+from probe_common.probes import default_probe_set, load_probe_set
+from probe_planner.analysis.layouts import (
     DEFAULT_LAYOUT,
     candidate_layouts,
     probe_set_with_axes,
     rank_layouts,
 )
+from probe_planner.analysis.reach import haar_pairs, measure_reach
+from probe_planner.cli import layout as layout_cli
+from probe_planner.core.errors import ConfigError, InvalidRequestError
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.planner import Planner
-from probe_planner.core.reach import haar_pairs, measure_reach
 
 
 def test_candidates_are_valid_distinct_and_include_the_default():

@@ -470,7 +470,7 @@ def test_parser_errors_are_one_line(tmp_path):
 def test_units_and_body_enter_the_graph_cache_key(tmp_path):
     """Through the object digest: a file read in mm and in inches, or two of its bodies,
     name different graphs."""
-    from probe_planner.core.graph_cache import CellSpec
+    from probe_planner.core.cell_spec import CellSpec
     from probe_planner.core.params import PlannerParams
 
     boxes = [

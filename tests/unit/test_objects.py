@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from probe_planner.cli.objects import main
 from probe_planner.core.contacts import (
     CLEARANCE_FRACTION,
     DEFAULT_FLAT_TOLERANCE,
@@ -25,7 +26,6 @@ from probe_planner.core.objects import (
     bundled_object_names,
     bundled_object_path,
     load_bundled,
-    main,
     resolve_object,
 )
 from probe_tools.object_pictures import render_object_png

@@ -20,7 +20,14 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[2] / "ros2_ws" / "src"
-PRODUCT = ["probe_common", "probe_planner", "probe_driver_sim", "probe_cell", "probe_executive"]
+PRODUCT = [
+    "probe_common",
+    "probe_planner",
+    "probe_driver",
+    "probe_driver_sim",
+    "probe_cell",
+    "probe_executive",
+]
 PACKAGES = [*PRODUCT, "probe_tools"]
 #: Tooling-only libraries (benchmarks, plots, load tools): never in the planner's manifest.
 TOOLING = {

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from probe_planner.core import parallel, stability
+from probe_planner.core import parallel, stability, stability_tables
 from probe_planner.core.errors import ConfigError
 
 
@@ -48,10 +48,10 @@ def _contacts(seed: int, n: int):
 def test_staged_quality_equals_all_candidates_at_once(seed):
     points, normals = _contacts(seed, 16)
     mu, f_max, sides, L = 0.5, 1.0, 4, 50.0
-    table = stability.stability_table(points, normals, mu, f_max, sides, L)
+    table = stability_tables.stability_table(points, normals, mu, f_max, sides, L)
     # One pass over every candidate, no pre-filter, no stages: the definition of ε.
     p, n, e = stability._prepare_triples(points[table.triples], normals[table.triples], mu, sides)
-    _, hp, hn = stability._normalised_candidates(p, e, n, L, full=True)
+    _, hp, hn = stability.normalised_candidates(p, e, n, L, full=True)
     eps = f_max * np.minimum(hp.min(axis=1), hn.min(axis=1))
     expected = np.where(eps > stability.FC_TOL * f_max, eps, 0.0)
     assert 0 < table.is_fc.sum() < len(table.triples)
@@ -61,11 +61,11 @@ def test_staged_quality_equals_all_candidates_at_once(seed):
 
 def test_stability_table_is_the_same_on_one_or_several_workers(monkeypatch):
     points, normals = _contacts(7, 24)
-    monkeypatch.setattr(stability, "_CHUNK", 64)  # several chunks
+    monkeypatch.setattr(stability, "TRIPLE_CHUNK", 64)  # several chunks
     tables = []
     for workers in ("1", "2", "3"):
         monkeypatch.setenv(parallel.WORKERS_ENV, workers)
-        tables.append(stability.stability_table(points, normals, 0.5, 1.0, 4, 50.0))
+        tables.append(stability_tables.stability_table(points, normals, 0.5, 1.0, 4, 50.0))
     for t in tables[1:]:
         np.testing.assert_array_equal(t.quality, tables[0].quality)
         np.testing.assert_array_equal(t.is_fc, tables[0].is_fc)
@@ -74,14 +74,13 @@ def test_stability_table_is_the_same_on_one_or_several_workers(monkeypatch):
 def test_graph_is_the_same_on_one_or_several_workers(monkeypatch):
     """Stability table, nodes, rotation and gait edges, in chunks on 1 and on 3 threads."""
     from probe_common.probes import default_probe_set
-
     from probe_planner.core import eligibility, graph, transitions
     from probe_planner.core.objects import load_bundled
     from probe_planner.core.params import PlannerParams
     from probe_planner.core.planner import Planner
 
     # Small chunks everywhere, so that every phase has several of them.
-    monkeypatch.setattr(stability, "_CHUNK", 256)
+    monkeypatch.setattr(stability, "TRIPLE_CHUNK", 256)
     monkeypatch.setattr(graph, "_CANDIDATE_CHUNK", 5_000)
     monkeypatch.setattr(graph, "_ELIGIBLE_BLOCK", 3)
     monkeypatch.setattr(transitions, "_GAIT_CHUNK", 2_000)
@@ -96,7 +95,7 @@ def test_graph_is_the_same_on_one_or_several_workers(monkeypatch):
             _calls.append(len(out))
             return out
 
-        for module in (stability, graph, transitions, eligibility):
+        for module in (stability, stability_tables, graph, transitions, eligibility):
             monkeypatch.setattr(module, "map_chunks", spy)
         planner = Planner(load_bundled("cam"), default_probe_set(), PlannerParams(generations=2))
         assert sum(n > 1 for n in calls) >= 4  # every phase went through the pool in pieces

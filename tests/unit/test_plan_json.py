@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 import pytest
-from probe_common.steps import StepKind
 
+from probe_common.steps import StepKind
 from probe_planner.core.errors import InvalidRequestError
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import (

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-from probe_common.probes import default_probe_set
 
+from probe_common.probes import default_probe_set
 from probe_planner import planner_pool
 from probe_planner.core.errors import ConfigError, MeshError, UnknownObjectError
 from probe_planner.core.graph_cache import default_cache_dir

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
 from probe_common.probes import (
     AXIS_SEPARATION_MARGIN,
     Probe,
@@ -18,7 +19,6 @@ from probe_common.probes import (
     default_probe_set,
     load_probe_set,
 )
-
 from probe_planner.core.errors import ConfigError
 
 SQUARE = np.array([[1.0, 0, 0], [0, 1.0, 0], [-1.0, 0, 0], [0, -1.0, 0]])

@@ -17,6 +17,7 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 from scipy.spatial import ConvexHull
 
+from probe_planner.core import grasp_forces, stability_tables
 from probe_planner.core import stability as st
 from probe_planner.core.errors import InvalidRequestError
 
@@ -359,25 +360,25 @@ def test_pulloff_is_monotone_in_the_pulloff_force():
 def test_triple_index_is_the_row_of_each_triple():
     rng = np.random.default_rng(30)
     p, n = _ellipsoid_contacts(rng, 12)
-    table = st.stability_table(p, n, MU, F_MAX, SIDES, L)
+    table = stability_tables.stability_table(p, n, MU, F_MAX, SIDES, L)
     T = len(table.triples)
     assert T == math.comb(12, 3)
     assert np.all(np.diff(table.triples, axis=1) > 0)
     assert len({tuple(t) for t in table.triples.tolist()}) == T
-    rows = st.triple_index(*table.triples.T)
+    rows = stability_tables.triple_index(*table.triples.T)
     assert np.array_equal(rows, np.arange(T))
     # order of the three indices does not matter; broadcasting works
     shuffled = rng.permuted(table.triples, axis=1)
-    assert np.array_equal(st.triple_index(*shuffled.T), np.arange(T))
+    assert np.array_equal(stability_tables.triple_index(*shuffled.T), np.arange(T))
     assert np.array_equal(table.index(*shuffled.T), np.arange(T))
-    assert st.triple_index(0, 1, np.array([2, 3, 4])).tolist() == [0, 1, 4]
+    assert stability_tables.triple_index(0, 1, np.array([2, 3, 4])).tolist() == [0, 1, 4]
     # the table agrees with force_closure on the same triples
     fc, q = st.force_closure(p[table.triples], n[table.triples], MU, F_MAX, SIDES, L)
     assert np.array_equal(fc, table.is_fc) and np.array_equal(q, table.quality)
     with pytest.raises(InvalidRequestError, match="distinct"):
-        st.triple_index(1, 1, 2)
+        stability_tables.triple_index(1, 1, 2)
     with pytest.raises(InvalidRequestError, match=">= 0"):
-        st.triple_index(-1, 1, 2)
+        stability_tables.triple_index(-1, 1, 2)
     with pytest.raises(InvalidRequestError, match="out of range"):
         table.index(0, 1, 12)
 
@@ -386,8 +387,8 @@ def test_pulloff_table_matches_pulloff_resisted():
     rng = np.random.default_rng(31)
     nc = 16
     p, n = _ellipsoid_contacts(rng, nc)
-    table = st.stability_table(p, n, MU, F_MAX, SIDES, L)
-    res = st.pulloff_table(table, p, n, MU, F_MAX, 0.5, SIDES, L, chunk=7)
+    table = stability_tables.stability_table(p, n, MU, F_MAX, SIDES, L)
+    res = stability_tables.pulloff_table(table, p, n, MU, F_MAX, 0.5, SIDES, L, chunk=7)
     assert res.shape == (len(table.triples), nc) and res.dtype == bool
     assert table.is_fc.sum() > 10 and res.any()
     direct = st.pulloff_resisted(p[table.triples], n[table.triples], p, n, MU, F_MAX, 0.5, SIDES, L)
@@ -396,14 +397,14 @@ def test_pulloff_table_matches_pulloff_resisted():
     expected = direct & table.is_fc[:, None] & ~member
     assert np.array_equal(res, expected)
     with pytest.raises(InvalidRequestError, match="do not match"):
-        st.pulloff_table(table, p, n, 0.4, F_MAX, 0.5, SIDES, L)
+        stability_tables.pulloff_table(table, p, n, 0.4, F_MAX, 0.5, SIDES, L)
 
 
 def test_stability_table_44_contacts():
     """Realistic size: all C(44, 3) = 13 244 triples (timings in docs/stability.md)."""
     rng = np.random.default_rng(32)
     p, n = _ellipsoid_contacts(rng, 44)
-    table = st.stability_table(p, n, MU, F_MAX, SIDES, 60.0)
+    table = stability_tables.stability_table(p, n, MU, F_MAX, SIDES, 60.0)
     assert len(table.triples) == 13244
     assert 0.02 < table.is_fc.mean() < 0.5
     sample = rng.choice(13244, 300, replace=False)
@@ -442,7 +443,7 @@ def test_solve_grasp_forces_feasible_exactly_when_lp_feasible():
     for t in np.flatnonzero(keep):
         target = scale[t] * rho[t] * d[t]  # scaled wrench the probes must apply
         w_ext = -np.concatenate([target[:3], target[3:] * L])
-        f = st.solve_grasp_forces(p[t], n[t], w_ext, MU, F_MAX, SIDES, L)
+        f = grasp_forces.solve_grasp_forces(p[t], n[t], w_ext, MU, F_MAX, SIDES, L)
         if scale[t] < 1:
             assert f is not None, (t, scale[t])
             assert f.shape == (3, 3)
@@ -458,7 +459,7 @@ def test_solve_grasp_forces_four_contacts_and_zero_wrench():
     rng = np.random.default_rng(41)
     p, n = _ellipsoid_contacts(rng, 4)
     w_ext = np.array([0.1, -0.05, 0.2, 0.5, -1.0, 0.3])
-    f = st.solve_grasp_forces(p, n, w_ext, MU, F_MAX, SIDES, L)
+    f = grasp_forces.solve_grasp_forces(p, n, w_ext, MU, F_MAX, SIDES, L)
     G = st.grasp_wrench_matrix(p, n, MU, SIDES, L)
     lp_ok = linprog(
         np.zeros(16), A_eq=G, b_eq=-_scaled(w_ext),
@@ -469,7 +470,7 @@ def test_solve_grasp_forces_four_contacts_and_zero_wrench():
         assert f.shape == (4, 3)
         _check_forces(f, p, n, w_ext, MU, F_MAX)
     # nothing to balance: the smallest set-points are zero
-    f0 = st.solve_grasp_forces(p[:3], n[:3], np.zeros(6), MU, F_MAX, SIDES, L)
+    f0 = grasp_forces.solve_grasp_forces(p[:3], n[:3], np.zeros(6), MU, F_MAX, SIDES, L)
     np.testing.assert_allclose(f0, 0.0, atol=1e-9)
 
 
@@ -483,7 +484,7 @@ def test_pulloff_forces_agree_with_pulloff_resisted():
     assert res.any() and not res.all()
     for t in range(len(p)):
         for c in range(3):
-            f = st.pulloff_forces(p[t], n[t], dp[c], dn[c], MU, F_MAX, 0.5, SIDES, L)
+            f = grasp_forces.pulloff_forces(p[t], n[t], dp[c], dn[c], MU, F_MAX, 0.5, SIDES, L)
             if res[t, c]:
                 assert f is not None
                 _check_forces(f, p[t], n[t], _pulloff_wrench(dp[c], dn[c], 0.5), MU, F_MAX)
@@ -516,7 +517,7 @@ def test_bad_arguments_are_rejected_with_clear_messages():
     with pytest.raises(InvalidRequestError, match="f_pulloff"):
         st.pulloff_resisted(p, n, p[0], n[0], MU, F_MAX, -0.1, SIDES, L)
     with pytest.raises(InvalidRequestError, match="wrench_ext"):
-        st.solve_grasp_forces(p[0], n[0], np.zeros(5), MU, F_MAX, SIDES, L)
+        grasp_forces.solve_grasp_forces(p[0], n[0], np.zeros(5), MU, F_MAX, SIDES, L)
 
 
 def test_least_distance_solvers_agree():
@@ -534,6 +535,6 @@ def test_least_distance_solvers_agree():
         sums = np.kron(np.eye(3), np.ones((1, SIDES)))
         C = np.vstack([null, -sums @ null])
         d = np.concatenate([-lam_p, sums @ lam_p - F_MAX])
-        y1, y2 = st._ldp_osqp(C, d), st._ldp_nnls(C, d)
+        y1, y2 = grasp_forces._ldp_osqp(C, d), grasp_forces._ldp_nnls(C, d)
         np.testing.assert_allclose(y1, y2, atol=1e-7)
         assert np.all(C @ y2 >= d - 1e-9)

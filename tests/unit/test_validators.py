@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
-from probe_common.validators import dataclass_from_mapping, is_integer, positive_number
 
+from probe_common.validators import dataclass_from_mapping, is_integer, positive_number
 from probe_planner.core.errors import ConfigError
 from probe_planner.core.params import PlannerParams
 

@@ -24,6 +24,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>probe_msgs</exec_depend>
   <exec_depend>probe_planner</exec_depend>
+  <exec_depend>probe_driver</exec_depend>
   <exec_depend>probe_driver_sim</exec_depend>
   <exec_depend>probe_executive</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>

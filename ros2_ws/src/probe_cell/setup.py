@@ -23,9 +23,9 @@ setup(
     entry_points={
         "console_scripts": [
             "probe-recorder = probe_cell.recorder:main",
-            "probe-mcap-recover = probe_cell.mcap_io:recover_main",
+            "probe-mcap-recover = probe_cell.mcap_io.recover:main",
             "probe-replay = probe_cell.replay:main",
-            "probe-review = probe_cell.review:main",
+            "probe-review = probe_cell.review.render:main",
             "probe-scene = probe_cell.scene_node:main",
             "probe-cell = probe_cell.cell:main",
         ],

@@ -33,8 +33,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "probe-plan = probe_planner.core.cli:main",
-            "probe-layout = probe_planner.core.layout_cli:main",
+            "probe-plan = probe_planner.cli.plan:main",
+            "probe-layout = probe_planner.cli.layout:main",
             "probe-planner = probe_planner.node:main",
             "probe-plan-client = probe_planner.client:main",
         ],

@@ -19,6 +19,7 @@
   <exec_depend>probe_msgs</exec_depend>
   <exec_depend>probe_common</exec_depend>
   <exec_depend>probe_planner</exec_depend>
+  <exec_depend>probe_driver</exec_depend>
   <exec_depend>probe_driver_sim</exec_depend>
   <exec_depend>probe_executive</exec_depend>
   <exec_depend>probe_cell</exec_depend>

@@ -43,9 +43,6 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from geometry_msgs.msg import Point, PoseStamped, Quaternion
-from probe_common.execution import ExecutionState
-from probe_common.ros.dds import apply_dds_defaults
-from probe_common.stamps import ns_from_stamp
 from probe_msgs.msg import ExecutionStatus
 from probe_msgs.srv import Plan as PlanSrv
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -55,8 +52,11 @@ from scipy.spatial.transform import Rotation
 from std_msgs.msg import Empty
 
 from probe_cell.recorder import CELL_TOPICS, LIVE_TOPICS, McapRecorder
-from probe_cell.review import render_review
-from probe_planner.core.cli_args import ArgumentParser, quaternion_arg
+from probe_cell.review.render import render_review
+from probe_common.execution import ExecutionState
+from probe_common.ros.dds import apply_dds_defaults
+from probe_common.stamps import ns_from_stamp
+from probe_planner.cli.args import ArgumentParser, quaternion_arg
 
 #: Default reorientation of the demo: 120° about a tilted axis (needs finger gaits).
 DEFAULT_GOAL = tuple(
@@ -243,9 +243,10 @@ def _plan_and_execute(args, client_node, status: dict, done: threading.Event, st
 
 def _reorient(args, client_node, status: dict, stop: _Stop) -> int:
     """Send a /reorient goal and wait for its result; the exit status."""
-    from probe_common.ros.geometry_conversions import quaternion_msg_from_quat
     from probe_msgs.action import Reorient
     from rclpy.action import ActionClient
+
+    from probe_common.ros.geometry_conversions import quaternion_msg_from_quat
 
     client = ActionClient(client_node, Reorient, "reorient")
     status["action_client"] = client

@@ -25,11 +25,11 @@ from collections.abc import Sequence
 
 import numpy as np
 from geometry_msgs.msg import Point, Pose, PoseArray, PoseStamped
-from probe_common.units import UM_PER_M
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from probe_cell.scene import PROBE_COLOURS, ProbeRole, SceneView
+from probe_common.units import UM_PER_M
 
 __all__ = [
     "SCENE_NAMESPACES",

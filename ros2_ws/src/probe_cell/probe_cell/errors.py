@@ -1,17 +1,17 @@
-"""Errors of the recording tools, in the project's one hierarchy (:class:`PlannerError`)."""
+"""Errors of the recording tools, below the cell's one root (``probe_common.errors.ProbeError``)."""
 
 from __future__ import annotations
 
-from probe_planner.core.errors import ConfigError, PlannerError
+from probe_common.errors import ProbeError
 
 
-class RecordingError(PlannerError):
+class RecordingError(ProbeError):
     """A recording that cannot be written, read, recovered or replayed."""
 
     code = "RECORDING_ERROR"
 
 
-class MessageDefinitionError(ConfigError):
+class MessageDefinitionError(RecordingError, ValueError):
     """A ROS message type whose ``.msg`` definition (or a nested one) cannot be found or read."""
 
     code = "MISSING_DEFINITION"

@@ -1,4 +1,4 @@
-"""MCAP recorder of the cell topics, and the ``probe-recorder`` / ``probe-mcap-recover`` CLIs.
+"""MCAP recorder of the cell topics and the ``probe-recorder`` CLI.
 
 The recorder subscribes with ``raw=True``: the CDR bytes the middleware delivers go into
 the file untouched (no deserialise/serialise round trip). ``log_time`` is the receive time:
@@ -35,8 +35,6 @@ from pathlib import Path
 from typing import IO
 
 import rclpy
-from probe_common.ros.dds import apply_dds_defaults
-from probe_common.ros.node_runner import split_ros_args
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -52,15 +50,8 @@ from rclpy.serialization import deserialize_message
 from rclpy.signals import SignalHandlerOptions
 
 from probe_cell.errors import MessageDefinitionError, RecordingError
-from probe_cell.mcap_io import (
-    DEFAULT_CHUNK_SIZE,
-    PLAN_METADATA,
-    RUN_METADATA,
-    STOP_METADATA,
-    CdrMcapWriter,
-    recover_main,
-    run_metadata,
-)
+from probe_cell.mcap_io.layout import PLAN_METADATA, RUN_METADATA, STOP_METADATA
+from probe_cell.mcap_io.writer import DEFAULT_CHUNK_SIZE, CdrMcapWriter, run_metadata
 from probe_cell.rosbag2_qos import (
     DURATION_INFINITE_NS,
     QosRecord,
@@ -68,8 +59,10 @@ from probe_cell.rosbag2_qos import (
     parse_offered_qos_profiles,
 )
 from probe_cell.schemas import header_stamp_ns, normalize_type_name, schema_name
+from probe_common.errors import ProbeError
+from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.node_runner import split_ros_args
 from probe_planner.conversions import plan_document_from_msg
-from probe_planner.core.errors import PlannerError
 
 __all__ = [
     "CELL_TOPICS",
@@ -77,7 +70,6 @@ __all__ = [
     "McapRecorder",
     "main",
     "message_class",
-    "recover_main",
 ]
 
 #: The cell's topics and their types (docs/recording.md); recorded by default.
@@ -602,7 +594,7 @@ def _build_parser() -> argparse.ArgumentParser:
         description=(
             "Record cell topics to MCAP (ros2msg schemas, raw CDR). SIGINT/SIGTERM close the "
             "file cleanly. Repair a file left by a killed recorder with "
-            "'probe-recorder recover BROKEN.mcap FIXED.mcap'."
+            "'probe-mcap-recover BROKEN.mcap FIXED.mcap'."
         ),
     )
     parser.add_argument("--output", "-o", required=True, help="MCAP file to write")
@@ -634,8 +626,6 @@ def _build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """``probe-recorder``: record until SIGINT/SIGTERM (or ``--duration``)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["recover"]:
-        return recover_main(argv[1:])
     argv, ros_args = split_ros_args(argv)
     args = _build_parser().parse_args(argv)
     topics = _parse_topics(args.topics)
@@ -665,7 +655,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     flush_interval_s=args.flush_interval,
                     compression=args.compression,
                 )
-            except PlannerError as exc:
+            except ProbeError as exc:
                 print(f"probe-recorder: {exc}", file=sys.stderr)
                 stream.close()
                 Path(args.output).unlink(missing_ok=True)  # a header-only file helps nobody

@@ -18,15 +18,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import rclpy
-from probe_common.ros.dds import apply_dds_defaults
-from probe_common.ros.node_runner import split_ros_args
 from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from probe_cell.errors import RecordingError
-from probe_cell.mcap_io import RecordedMessage, Source, iter_raw_messages, read_channel_metadata
+from probe_cell.mcap_io.layout import Source
+from probe_cell.mcap_io.reader import RecordedMessage, iter_raw_messages, read_channel_metadata
 from probe_cell.recorder import message_class, replay_qos
+from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.node_runner import split_ros_args
 
 __all__ = ["ReplayReport", "Replayer", "main"]
 

@@ -23,8 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import PoseArray, PoseStamped
-from probe_common.execution import execution_state_name
-from probe_common.stamps import ns_from_stamp
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from rclpy.serialization import deserialize_message
 from visualization_msgs.msg import MarkerArray
@@ -43,7 +41,9 @@ from probe_cell.scene import (
     mesh_geometry,
     scene_view,
 )
-from probe_driver_sim.conversions import MAX_PLAN_BYTES
+from probe_common.execution import execution_state_name
+from probe_common.stamps import ns_from_stamp
+from probe_driver.conversions import MAX_PLAN_BYTES
 from probe_planner.conversions import plan_from_plan_msg
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES

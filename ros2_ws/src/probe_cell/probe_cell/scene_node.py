@@ -36,8 +36,6 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseArray, PoseStamped
-from probe_common.ros.node_runner import spin_node, split_ros_args
-from probe_common.stamps import ns_from_stamp
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -45,6 +43,8 @@ from visualization_msgs.msg import MarkerArray
 
 from probe_cell import scene_rewrite
 from probe_cell.scene_builder import SceneBuilder, SceneSettings
+from probe_common.ros.node_runner import spin_node, split_ros_args
+from probe_common.stamps import ns_from_stamp
 
 __all__ = ["SceneNode", "main"]
 

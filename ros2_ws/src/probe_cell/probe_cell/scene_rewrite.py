@@ -19,22 +19,22 @@ from pathlib import Path
 from typing import IO
 
 from geometry_msgs.msg import PoseArray, PoseStamped
-from probe_common.stamps import ns_from_stamp
 from probe_msgs.msg import ExecutionStatus
 from rclpy.serialization import deserialize_message, serialize_message
 
 from probe_cell.errors import RecordingError
-from probe_cell.mcap_io import (
-    CdrMcapWriter,
-    Source,
+from probe_cell.mcap_io.layout import Source
+from probe_cell.mcap_io.reader import (
     iter_decoded_messages,
     iter_raw_messages,
     read_attachments,
     read_metadata,
     read_topic_types,
 )
+from probe_cell.mcap_io.writer import CdrMcapWriter
 from probe_cell.recorder import PLAN_TYPE
 from probe_cell.scene_builder import SceneBuilder, SceneSettings
+from probe_common.stamps import ns_from_stamp
 
 __all__ = ["SCENE_TOPIC", "SceneReport", "add_scene", "main"]
 

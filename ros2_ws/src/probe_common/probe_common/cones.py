@@ -40,6 +40,7 @@ from typing import NamedTuple
 import numpy as np
 
 from probe_common.errors import InvalidRequestError
+from probe_common.validators import checked_array
 
 __all__ = ["cones_apart_along_rotation", "cones_intersect"]
 
@@ -94,12 +95,7 @@ def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _as_vectors(value, name: str) -> np.ndarray:
-    array = np.asarray(value, dtype=np.float64)
-    if array.ndim < 1 or array.shape[-1] != 3:
-        raise InvalidRequestError(f"{name} must have shape (..., 3), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InvalidRequestError(f"{name} must be finite")
-    return array
+    return checked_array(value, (..., 3), name, error=InvalidRequestError, finite=True, copy=False)
 
 
 def _as_angles(value, name: str) -> np.ndarray:

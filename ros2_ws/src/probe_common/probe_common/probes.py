@@ -12,7 +12,7 @@ every error is a :class:`~probe_common.errors.ConfigError` that names the bad va
 
 The default layout is the square: four probes in the horizontal plane at azimuths
 0/90/180/270°, two opposed pairs, chosen for reach over a corpus of parts (``docs/reach.md``;
-``probe_planner.core.layouts`` ranks candidate layouts for one part).
+``probe_planner.analysis.layouts`` ranks candidate layouts for one part).
 """
 
 from __future__ import annotations

@@ -5,7 +5,8 @@ numpy scalar or a numeric string from YAML), **never a bool** (``True`` is not a
 it must be finite, and ``> 0`` (or ``>= 0`` with ``allow_zero``). The error names the
 value: ``"<name> must be a number, got ..."`` or ``"<name> must be finite and > 0, got
 ..."``. Callers choose the exception class (their boundary's error type). :func:`checked_array`
-coerces an array of a fixed shape the same way; :func:`dataclass_from_mapping` builds a
+is the one shape check of arrays (fixed shapes, any length on an axis, any leading axes;
+finite on request); :func:`dataclass_from_mapping` builds a
 settings record from a flat mapping, refusing keys it does not know.
 """
 
@@ -64,27 +65,61 @@ def positive_number(
 
 
 def checked_array(
-    value: Any, shape: tuple[int, ...], name: str, *, error: Callable[[str], Exception] = ValueError
+    value: Any,
+    shape: tuple[Any, ...],
+    name: str,
+    *,
+    error: Callable[[str], Exception] = ValueError,
+    finite: bool = False,
+    copy: bool = True,
 ) -> np.ndarray:
-    """Coerce to a float64 array of exactly ``shape``, or raise ``error(message)``.
+    """Coerce to a float64 array of ``shape``, or raise ``error(message)``: the one shape check.
 
     Parameters
     ----------
     value : array_like
-    shape : tuple of int
+    shape : tuple
+        The expected shape. An entry ``None`` matches any length on that axis; a leading
+        ``...`` matches any number of leading axes (``(..., 3)``: any stack of 3-vectors).
     name : str
-        Named in the message.
+        Named in the message (``"axes_world must have shape (n, 3), got (2, 4)"``).
     error : callable
-        Exception class (or factory taking the message) raised on a wrong shape.
+        Exception class (or factory taking the message) raised when the value is refused.
+    finite : bool
+        Also refuse NaN and infinities (``"<name> must be finite, got non-finite values"``).
+    copy : bool
+        Return a new array (default) or, where the input already is one, the input itself.
 
     Returns
     -------
-    ndarray, float64, a new array of shape ``shape`` (finiteness is the caller's check)
+    ndarray, float64, of the expected shape
     """
-    arr = np.array(value, dtype=float)
-    if arr.shape != shape:
-        raise error(f"{name} must have shape {shape}, got {arr.shape}: {value!r}")
+    arr = np.array(value, dtype=float) if copy else np.asarray(value, dtype=float)
+    if not _shape_matches(arr.shape, shape):
+        shown = f": {value!r}" if arr.size <= 16 else ""
+        raise error(f"{name} must have shape {_shape_text(shape)}, got {arr.shape}{shown}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise error(f"{name} must be finite, got non-finite values")
     return arr
+
+
+def _shape_matches(actual: tuple[int, ...], expected: tuple[Any, ...]) -> bool:
+    if expected[:1] == (...,):
+        tail = expected[1:]
+        if len(actual) < len(tail):
+            return False
+        actual = actual[len(actual) - len(tail) :]
+        expected = tail
+    return len(actual) == len(expected) and all(
+        e is None or a == e for a, e in zip(actual, expected, strict=True)
+    )
+
+
+def _shape_text(shape: tuple[Any, ...]) -> str:
+    if all(isinstance(e, int) for e in shape):
+        return str(tuple(shape))
+    words = ["..." if e is ... else "n" if e is None else str(e) for e in shape]
+    return "(" + ", ".join(words) + ")"
 
 
 def dataclass_from_mapping(

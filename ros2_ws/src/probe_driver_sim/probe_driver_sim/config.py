@@ -16,12 +16,12 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from probe_common.errors import ConfigError
 from probe_common.probes import Probe, default_probe_set, load_probe_set
 from probe_common.validators import dataclass_from_mapping, is_integer, positive_number
-
-from probe_driver_sim.errors import DriverConfigError
-from probe_driver_sim.stages import check_stages
+from probe_driver.errors import DriverConfigError
+from probe_driver.stages import check_stages
 
 
 @dataclass(frozen=True)

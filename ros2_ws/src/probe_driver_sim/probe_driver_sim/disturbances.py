@@ -48,15 +48,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import yaml
+from scipy.spatial.transform import Rotation
+
 from probe_common.probes import N_PROBES
 from probe_common.steps import StepKind
 from probe_common.validators import dataclass_from_mapping, positive_number
-from scipy.spatial.transform import Rotation
-
-from probe_driver_sim.errors import DriverConfigError
-from probe_driver_sim.plan_records import DriverPlan
-from probe_driver_sim.segments import MotionSample
-from probe_driver_sim.trajectory import Trajectory
+from probe_driver.errors import DriverConfigError
+from probe_driver.plan_records import DriverPlan
+from probe_driver.segments import MotionSample
+from probe_driver.trajectory import Trajectory
 
 #: Profiles shipped in ``probe_driver_sim/profiles/<name>.yaml``.
 PROFILE_NAMES = ("ideal", "realistic", "harsh")
@@ -156,7 +156,7 @@ class DisturbanceProfile:
         A slip of this angle or more loses the part [deg].
     reseat_max_deg, reseat_max_um : float
         A plan starting this close to the true pose (with the held grasp) is accepted and
-        the grasp re-seated first (:func:`probe_driver_sim.trajectory.reseated_state`).
+        the grasp re-seated first (:func:`probe_driver.trajectory.reseated_state`).
     vision_noise_deg : float
         σ of the camera's orientation noise per axis (rotation vector) [deg].
     vision_noise_um : float

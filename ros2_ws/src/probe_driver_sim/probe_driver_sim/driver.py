@@ -1,7 +1,7 @@
 """The driver's state machine, without ROS: plans in, samples and statuses out.
 
 :class:`SimulatedDriver` owns what the stages hold
-(:class:`~probe_driver_sim.plan_records.DriverState`), the running trajectory and the
+(:class:`~probe_driver.plan_records.DriverState`), the running trajectory and the
 execution status. The node calls :meth:`SimulatedDriver.execute` on ``/execute``,
 :meth:`SimulatedDriver.cancel` on ``/cancel`` and :meth:`SimulatedDriver.tick` from its
 control timer, and publishes what ``tick`` returns. Times are node-clock seconds;
@@ -20,15 +20,15 @@ from dataclasses import dataclass, replace
 from typing import NamedTuple
 
 import numpy as np
-from probe_common.execution import ExecutionPhase, ExecutionState
 
+from probe_common.execution import ExecutionPhase, ExecutionState
+from probe_driver.errors import DriverConfigError, PlanRejectedError
+from probe_driver.plan_records import DriverPlan, DriverState
+from probe_driver.segments import MotionSample
+from probe_driver.stages import check_stages
+from probe_driver.trajectory import Trajectory, static_sample
+from probe_driver.validation import prepare_execution
 from probe_driver_sim.disturbances import DisturbanceEvent, Disturbances
-from probe_driver_sim.errors import DriverConfigError, PlanRejectedError
-from probe_driver_sim.plan_records import DriverPlan, DriverState
-from probe_driver_sim.segments import MotionSample
-from probe_driver_sim.stages import check_stages
-from probe_driver_sim.trajectory import Trajectory, static_sample
-from probe_driver_sim.validation import prepare_execution
 
 
 @dataclass(frozen=True)
@@ -224,7 +224,7 @@ class SimulatedDriver:
     ----------
     stages : sequence of Probe, length 4
     home_tips_world : array_like, shape (4, 3)
-        Start-up tip positions, world [µm] (see :func:`~probe_driver_sim.stages.home_tips_world`;
+        Start-up tip positions, world [µm] (see :func:`~probe_driver.stages.home_tips_world`;
         a restarted node passes the tips of its :class:`DriverSnapshot`).
     control_period : float
         Control period [s] (validation samples trajectories at this period).
@@ -238,7 +238,7 @@ class SimulatedDriver:
         exactly the trajectory's. With one, every sample is disturbed (what really
         happens: tips, the object's true pose), the held state carries the true pose so a
         plan made from the measured pose is accepted with a re-seat
-        (:func:`~probe_driver_sim.trajectory.reseated_state`), and a part lost fails the
+        (:func:`~probe_driver.trajectory.reseated_state`), and a part lost fails the
         execution with the reason.
     """
 

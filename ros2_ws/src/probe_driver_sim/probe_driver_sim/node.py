@@ -54,9 +54,6 @@ from pathlib import Path
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray, PoseStamped
-from probe_common.ros.node_runner import spin_node
-from probe_common.rotations import probe_quaternion_from_axis
-from probe_common.stamps import sec_nanosec_from_ns
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -65,17 +62,21 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, String
 
-from probe_driver_sim.acceptance import PlanAcceptor
-from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
-from probe_driver_sim.conversions import (
+from probe_common.ros.node_runner import spin_node
+from probe_common.rotations import probe_quaternion_from_axis
+from probe_common.stamps import sec_nanosec_from_ns
+from probe_driver.acceptance import PlanAcceptor
+from probe_driver.conversions import (
     MAX_PLAN_BYTES,
-    disturbance_msg_from_event,
     joint_state_from_sample,
     plan_id_from_serialized,
     pose_array_from_tips,
     pose_stamped_from_object,
-    status_msg_from_status,
 )
+from probe_driver.errors import DriverConfigError
+from probe_driver.stages import home_tips_world
+from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
+from probe_driver_sim.conversions import disturbance_msg_from_event, status_msg_from_status
 from probe_driver_sim.disturbances import Disturbances
 from probe_driver_sim.driver import (
     STARTED_MESSAGE,
@@ -85,8 +86,6 @@ from probe_driver_sim.driver import (
     SimulatedDriver,
     restart_message,
 )
-from probe_driver_sim.errors import DriverConfigError
-from probe_driver_sim.stages import home_tips_world
 
 QOS_DEPTH = 10
 

@@ -11,12 +11,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from probe_common.probes import N_PROBES
-from probe_common.steps import StepKind
 from scipy.spatial.transform import Rotation
 
-from probe_driver_sim.plan_records import DriverPlan, PlanStep
-from probe_driver_sim.stages import check_stages
+from probe_common.probes import N_PROBES
+from probe_common.steps import StepKind
+from probe_driver.plan_records import DriverPlan, PlanStep
+from probe_driver.stages import check_stages
 
 
 def cube_contacts(half_side: float = 100.0) -> tuple[np.ndarray, np.ndarray]:

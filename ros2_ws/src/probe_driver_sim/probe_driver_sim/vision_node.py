@@ -17,15 +17,15 @@ import sys
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
-from probe_common.ros.geometry_conversions import pose_from_msg
-from probe_common.ros.node_runner import spin_node
-from probe_common.stamps import ns_from_stamp
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
+from probe_common.ros.geometry_conversions import pose_from_msg
+from probe_common.ros.node_runner import spin_node
+from probe_common.stamps import ns_from_stamp
+from probe_driver.errors import DriverConfigError
 from probe_driver_sim.conversions import measured_msg_from_measurement
 from probe_driver_sim.disturbances import load_profile
-from probe_driver_sim.errors import DriverConfigError
 from probe_driver_sim.vision import DelayLine, VisionModel
 
 QOS_DEPTH = 10

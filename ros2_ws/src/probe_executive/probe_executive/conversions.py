@@ -2,7 +2,7 @@
 
 Messages are SI (m, rad); the core is in µm. Leaf conversions (points, quaternions) are the
 planner's (:mod:`probe_common.ros.geometry_conversions`); plans are read with the driver's
-:func:`probe_driver_sim.conversions.driver_plan_from_msg`, so the executive sees exactly
+:func:`probe_driver.conversions.driver_plan_from_msg`, so the executive sees exactly
 the plan the driver executes.
 """
 
@@ -11,6 +11,10 @@ from __future__ import annotations
 import math
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
+from probe_msgs.action import Reorient
+from probe_msgs.msg import ExecutionStatus
+from probe_msgs.srv import Plan as PlanSrv
+
 from probe_common.ros.geometry_conversions import (
     point_msg_from_point,
     pose_from_msg,
@@ -18,10 +22,6 @@ from probe_common.ros.geometry_conversions import (
     quaternion_msg_from_quat,
 )
 from probe_common.stamps import ns_from_stamp
-from probe_msgs.action import Reorient
-from probe_msgs.msg import ExecutionStatus
-from probe_msgs.srv import Plan as PlanSrv
-
 from probe_executive.core import Feedback, ReorientGoal, ReorientResult, RequestPlan, Status
 
 

@@ -5,7 +5,7 @@
 ``/object_pose_measured`` — and answering with commands (:class:`RequestPlan`,
 :class:`Execute`, :class:`Cancel`, :class:`Finish`) that the node (or the benchmark's
 in-process loop) carries out. Units: rad, µm, ns; quaternions ``[x, y, z, w]``, object →
-world; plans are :class:`probe_driver_sim.plan_records.DriverPlan` (the driver's view, read with
+world; plans are :class:`probe_driver.plan_records.DriverPlan` (the driver's view, read with
 the driver's conversions, so executive and driver agree on the plan).
 
 The loop (docs/executive.md):
@@ -32,13 +32,13 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
 from probe_common.execution import ExecutionState
 from probe_common.rotations import HAND_TYPED_TOLERANCE, angle_between, checked_quaternion
 from probe_common.steps import StepKind
 from probe_common.validators import is_integer
-from scipy.spatial.transform import Rotation
-
-from probe_driver_sim.plan_records import DriverPlan
+from probe_driver.plan_records import DriverPlan
 
 #: ``ExecutionStatus.STATE_*`` values.
 EXECUTING, SUCCEEDED, CANCELLED, REJECTED, FAILED = (

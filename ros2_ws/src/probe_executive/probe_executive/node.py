@@ -27,7 +27,6 @@ import sys
 import time
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from probe_common.ros.node_runner import spin_node
 from probe_msgs.action import Reorient
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from probe_msgs.srv import Plan as PlanSrv
@@ -37,8 +36,9 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Empty
 
-from probe_driver_sim.conversions import driver_plan_from_msg
-from probe_driver_sim.errors import PlanRejectedError
+from probe_common.ros.node_runner import spin_node
+from probe_driver.conversions import driver_plan_from_msg
+from probe_driver.errors import PlanRejectedError
 from probe_executive.conversions import (
     feedback_msg_from_feedback,
     goal_from_msg,

@@ -10,9 +10,10 @@ The equivalent service call with the ROS 2 command line::
       start_orientation: {w: 1.0}, goal_orientation: {x: 0.7071068, w: 0.7071068}}"
 
 Positions on the command line are in micrometres (the service takes metres). Orientations,
-positions and grasps are read as ``probe-plan`` reads them (``core.cli_args``): hand-typed
-quaternions (``0.7071,0,0,0.7071``) are normalised when their norm is within 1e-3 of 1 and
-refused otherwise, and values may start with a minus sign (``--start -0.4477,0.3610,...``).
+positions and grasps are read as ``probe-plan`` reads them (:mod:`probe_planner.cli.args`):
+hand-typed quaternions (``0.7071,0,0,0.7071``) are normalised when their norm is within 1e-3
+of 1 and refused otherwise, and values may start with a minus sign
+(``--start -0.4477,0.3610,...``).
 
 Exit status: 0 success; 2 bad request (INVALID_REQUEST, UNKNOWN_OBJECT, BAD_MESH,
 INELIGIBLE_GRASP, or bad arguments); 3 no path (NO_PATH); 1 anything else (TIMEOUT,
@@ -29,7 +30,6 @@ from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import Point, Quaternion
-from probe_common.ros.dds import apply_dds_defaults
 from probe_msgs.msg import GraphStats
 from probe_msgs.srv import Plan
 from rclpy.context import Context
@@ -38,12 +38,13 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from probe_common.ros.dds import apply_dds_defaults
+from probe_planner.cli.args import ArgumentParser, add_mesh_arguments, add_query_arguments
 from probe_planner.conversions import (
     UM_PER_M,
     plan_document_from_msg,
     plan_from_plan_msg,
 )
-from probe_planner.core.cli_args import ArgumentParser, add_mesh_arguments, add_query_arguments
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.params import SAMPLINGS
 from probe_planner.settings import ADHESION_MODELS

@@ -34,6 +34,18 @@ from typing import Any
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Vector3
+from probe_msgs.msg import (
+    ContactPoint,
+    GraphStats,
+    ManipulationPlan,
+    ManipulationStep,
+    PlannerParameters,
+    Probe,
+)
+from probe_msgs.srv import Plan as PlanSrv
+from scipy.spatial.transform import Rotation
+from std_msgs.msg import Header
+
 from probe_common.probes import N_PROBES
 from probe_common.ros.geometry_conversions import (
     UM_PER_M,
@@ -54,18 +66,6 @@ from probe_common.ros.geometry_conversions import (
 )
 from probe_common.rotations import checked_quaternion
 from probe_common.steps import StepKind
-from probe_msgs.msg import (
-    ContactPoint,
-    GraphStats,
-    ManipulationPlan,
-    ManipulationStep,
-    PlannerParameters,
-    Probe,
-)
-from probe_msgs.srv import Plan as PlanSrv
-from scipy.spatial.transform import Rotation
-from std_msgs.msg import Header
-
 from probe_planner.core.diagnosis import NoPathDiagnosis
 from probe_planner.core.errors import ConfigError, InvalidRequestError
 from probe_planner.core.mesh import UNITS
@@ -80,7 +80,7 @@ from probe_planner.core.plan import (
     plan_to_dict,
     plan_to_json,
 )
-from probe_planner.core.planner import PlanRequest
+from probe_planner.core.request import PlanRequest
 from probe_planner.settings import ADHESION_MODELS, GENERATIONS_RANGE, adhesion_name
 
 #: ``mesh_uri`` prefix of the bundled objects: a ROS resource URI (``resource_retriever``,

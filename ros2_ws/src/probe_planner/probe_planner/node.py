@@ -34,8 +34,6 @@ import traceback
 import uuid
 from dataclasses import replace
 
-from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
-from probe_common.ros.node_runner import spin_node
 from probe_msgs.msg import GraphStats, ManipulationPlan
 from probe_msgs.srv import Plan as PlanSrv
 from rcl_interfaces.msg import ParameterDescriptor
@@ -46,6 +44,8 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
+from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
+from probe_common.ros.node_runner import spin_node
 from probe_planner.conversions import (
     PlanOverrides,
     graph_stats_msg_from_stats,

@@ -18,7 +18,6 @@ from collections import OrderedDict
 from collections.abc import Callable
 
 from probe_common.probes import ProbeSet
-
 from probe_planner.core.errors import MeshError, UnknownObjectError
 from probe_planner.core.mesh import ObjectModel, scale_from_units
 from probe_planner.core.objects import resolve_object

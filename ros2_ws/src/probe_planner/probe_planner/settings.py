@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from probe_common.validators import is_integer
-
 from probe_planner.core.errors import ConfigError
 from probe_planner.core.graph_cache import default_cache_dir
 from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES, EXTENT_RANGE, UNITS

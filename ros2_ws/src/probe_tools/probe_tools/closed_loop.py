@@ -18,10 +18,14 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from builtin_interfaces.msg import Time
+
 from probe_common.execution import ExecutionState
 from probe_common.probes import Probe
 from probe_common.rotations import angle_between
+from probe_driver.stages import home_tips_world
+from probe_driver_sim.disturbances import DisturbanceProfile, Disturbances
+from probe_driver_sim.driver import DriverStatus, SimulatedDriver
+from probe_driver_sim.vision import DelayLine, VisionModel
 from probe_executive.core import (
     Cancel,
     Execute,
@@ -33,15 +37,10 @@ from probe_executive.core import (
     RequestPlan,
     Status,
 )
-
-from probe_driver_sim.conversions import driver_plan_from_msg
-from probe_driver_sim.disturbances import DisturbanceProfile, Disturbances
-from probe_driver_sim.driver import DriverStatus, SimulatedDriver
-from probe_driver_sim.stages import home_tips_world
-from probe_driver_sim.vision import DelayLine, VisionModel
-from probe_planner.conversions import plan_msg_from_plan
 from probe_planner.core.errors import PlannerError
-from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.planner import Planner
+from probe_planner.core.request import PlanRequest
+from probe_tools.driver_plans import driver_plan_from_plan
 
 _TERMINAL = {
     ExecutionState.SUCCEEDED,
@@ -124,15 +123,12 @@ class _Loop:
         except PlannerError as exc:
             return None, f"{exc.code}: {exc}"
         self.plan_index += 1
-        msg = plan_msg_from_plan(
+        driver_plan = driver_plan_from_plan(
             plan,
-            "world",
-            Time(),
             f"run-{self.plan_index}",
             object_radius=self.planner.obj.radius,
             retract_distances=[s.retract_distance for s in self.stages],
         )
-        driver_plan = driver_plan_from_msg(msg)
         self.plans[driver_plan.plan_id] = driver_plan
         return driver_plan, ""
 

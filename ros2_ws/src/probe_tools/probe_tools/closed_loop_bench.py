@@ -12,6 +12,7 @@ time from a slip to the start of the replanned motion (sim time).
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 import tempfile
@@ -21,17 +22,19 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from probe_common.probes import default_probe_set
-from probe_executive.core import ReorientGoal
 from scipy.spatial.transform import Rotation
 
+from probe_common.probes import default_probe_set
 from probe_driver_sim.config import load_stages
 from probe_driver_sim.disturbances import load_profile
+from probe_executive.core import ReorientGoal
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
-from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.planner import Planner
+from probe_planner.core.request import PlanRequest
 from probe_tools import parts as parts_mod
+from probe_tools.bench_report import write_doc_section
 from probe_tools.closed_loop import LoopResult, simulate
 
 #: Target: share of closed-loop runs within :data:`TARGET_DEG` of the goal.
@@ -242,10 +245,6 @@ def add_closed_loop_arguments(p) -> None:
 
 def main_closed_loop(args, argv: Sequence[str], clock) -> int:
     """Run ``probe-bench closed-loop`` from parsed arguments; exit status (0 also on MISS)."""
-    import json
-
-    from probe_tools.bench import write_doc_section
-
     cfg = ClosedLoopConfig(
         runs=args.runs or (2 if args.quick else 30),
         seed=args.seed,

@@ -46,8 +46,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from probe_common.ros.dds import apply_dds_defaults
 
+from probe_common.ros.dds import apply_dds_defaults
 from probe_tools.processes import DDS_VARIABLES, ProcessGroup, child_env, node_args
 
 __all__ = [
@@ -603,7 +603,8 @@ def run_recorder_load(
     if topics < 1 or not (rate_hz > 0) or not (duration_s > 0):
         raise ValueError(f"bad load: {topics} topics, {rate_hz} Hz, {duration_s} s")
     kill_after = duration_s / 2 if kill_after_s is None else float(kill_after_s)
-    from probe_cell.mcap_io import iter_raw_messages, recover
+    from probe_cell.mcap_io.reader import iter_raw_messages
+    from probe_cell.mcap_io.recover import recover
 
     names = [f"/load/t{i}" for i in range(topics)]
     with tempfile.TemporaryDirectory(prefix="bench-load-") as tmp:
@@ -745,10 +746,10 @@ def publish_main(argv: Sequence[str]) -> int:
 
     import rclpy
     from geometry_msgs.msg import Pose, PoseArray
-    from probe_common.ros.dds import apply_dds_defaults
     from rclpy.duration import Duration
 
     from probe_cell.recorder import recording_qos
+    from probe_common.ros.dds import apply_dds_defaults
 
     apply_dds_defaults()
     rclpy.init()

@@ -43,11 +43,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
-from probe_common.validators import is_integer
 from shapely import affinity
 from shapely.geometry import LineString, Point, Polygon, box
 from shapely.ops import unary_union
 
+from probe_common.validators import is_integer
 from probe_planner.core.mesh import ObjectModel, load_object
 from probe_planner.core.solids import (
     QUAD_SEGS,

@@ -27,9 +27,10 @@ import functools
 import math
 
 import numpy as np
-from probe_common.rotations import angle_between
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
+
+from probe_common.rotations import angle_between
 
 SIDES = 32
 ROT_STEP = math.radians(0.5)

@@ -38,33 +38,34 @@ from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
-from probe_common import cones
-from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 from scipy.spatial.transform import Rotation
 
-from probe_planner.core import accessibility, stability
+from probe_common import cones
+from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
+from probe_planner.analysis.layouts import DEFAULT_LAYOUT, candidate_layouts, probe_set_with_axes
+from probe_planner.analysis.reach import haar_pairs, measure_reach
+from probe_planner.core import accessibility, stability_tables
 from probe_planner.core import contacts as contacts_mod
 from probe_planner.core.errors import PlannerError
-from probe_planner.core.layouts import DEFAULT_LAYOUT, candidate_layouts, probe_set_with_axes
 from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.objects import bundled_object_names, load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import plan_to_json
-from probe_planner.core.planner import Planner, PlanRequest
-from probe_planner.core.reach import haar_pairs, measure_reach
+from probe_planner.core.planner import Planner
+from probe_planner.core.request import PlanRequest
 from probe_planner.core.search import dijkstra_reference
 from probe_tools import parts as parts_mod
-from probe_tools.bench import (
-    _fmt,
-    _fmt_int,
-    _machine_md,
-    _md_table,
-    _pass,
-    _plt,
-    _reset_peak_rss,
-    _rss_peak_bytes,
+from probe_tools.bench_report import (
+    fmt,
+    fmt_int,
     machine_info,
+    machine_md,
+    md_table,
+    pass_miss,
+    pyplot,
+    reset_peak_rss,
+    rss_peak_bytes,
     write_doc_section,
 )
 from probe_tools.plan_check import PlanCheckError, check_plan
@@ -94,10 +95,6 @@ ABLATION_PARTS = (
 )  # fmt: skip
 
 
-# --------------------------------------------------------------------------------------
-# Variants: one constraint or planner choice switched at a time
-
-
 @dataclass(frozen=True)
 class Variant:
     """One switch of the ablation study.
@@ -108,7 +105,7 @@ class Variant:
     params : dict
         ``PlannerParams`` fields changed.
     layout : str or None
-        A candidate layout name (``core.layouts``) instead of the default.
+        A candidate layout name (:mod:`probe_planner.analysis.layouts`) instead of the default.
     planner : dict
         ``Planner`` keyword arguments changed (``connect_k``, ``connect_k_retry``).
     relax : str or None
@@ -224,10 +221,6 @@ def relaxed(kind: str | None) -> Iterator[None]:
             setattr(module, name, func)
 
 
-# --------------------------------------------------------------------------------------
-# Brute force: does an orientation admit an eligible grasp?
-
-
 def graspable_brute_force(planner: Planner, quat: np.ndarray) -> bool:
     """Whether any assignment of three distinct contacts to three probes is eligible.
 
@@ -253,7 +246,7 @@ def graspable_brute_force(planner: Planner, quat: np.ndarray) -> bool:
         if len(c) == 0:
             continue
         s = np.sort(c, axis=1)
-        fc = cell.stability.is_fc[stability.triple_index(s[:, 0], s[:, 1], s[:, 2])]
+        fc = cell.stability.is_fc[stability_tables.triple_index(s[:, 0], s[:, 1], s[:, 2])]
         c = c[fc]
         ok = np.ones(len(c), dtype=bool)
         for u, v in ((0, 1), (0, 2), (1, 2)):
@@ -265,10 +258,6 @@ def graspable_brute_force(planner: Planner, quat: np.ndarray) -> bool:
         if ok.any():
             return True
     return False
-
-
-# --------------------------------------------------------------------------------------
-# Components
 
 
 def scc_stats(planner: Planner) -> dict:
@@ -310,10 +299,6 @@ def pair_components(planner: Planner, request: PlanRequest, connect_k: int | Non
     ).tocsr()
     backward = breadth_first_order(rev, n, directed=True, return_predecessors=False)
     return {"start_reach": len(forward), "goal_reach": int(len(backward) - 1)}
-
-
-# --------------------------------------------------------------------------------------
-# The run
 
 
 @dataclass(frozen=True)
@@ -403,12 +388,12 @@ def run_part(
         Path(cfg.cache_dir).mkdir(parents=True, exist_ok=True)
     cache = None if v.relax else Path(tempfile.mkdtemp(prefix="probe-reach-", dir=cfg.cache_dir))
     gc.collect()
-    peak_reset = _reset_peak_rss()
+    peak_reset = reset_peak_rss()
     with relaxed(v.relax):
         t0, c0 = time.perf_counter(), time.process_time()
         planner = Planner(obj, probes, params, cache_dir=cache, **v.planner)
         build_s, build_cpu = time.perf_counter() - t0, time.process_time() - c0
-        peak = _rss_peak_bytes()
+        peak = rss_peak_bytes()
         reload_s = float("nan")
         if cache is not None:
             del planner
@@ -566,10 +551,6 @@ def run_reach(cfg: ReachConfig, progress: Progress) -> dict:
     }
 
 
-# --------------------------------------------------------------------------------------
-# Figures
-
-
 def totals(parts: Sequence[dict]) -> dict:
     """Overall counts and rates over the parts' pairs."""
     recs = [r for p in parts for r in p["pairs"]]
@@ -657,7 +638,7 @@ def format_reach(res: dict) -> str:
                 p["name"],
                 " × ".join(f"{x:.0f}" for x in p["extent"]),
                 str(p["contacts"]),
-                _fmt_int(p["graph"]["nodes"]),
+                fmt_int(p["graph"]["nodes"]),
                 f"{100 * p['scc']['largest_share']:.0f} %",
                 _rate(t["solved"], t["pairs"]),
                 _rate(t["necessary"], t["pairs"]),
@@ -665,17 +646,17 @@ def format_reach(res: dict) -> str:
                 _rate(t["oracle_possible"], t["oracle_checked"]),
                 _rate(t["solved_oracle"], t["oracle_possible"]),
                 kinds or "–",
-                _fmt_int(np.median(start_reach)) if start_reach else "–",
-                _fmt_int(np.median(goal_reach)) if goal_reach else "–",
+                fmt_int(np.median(start_reach)) if start_reach else "–",
+                fmt_int(np.median(goal_reach)) if goal_reach else "–",
                 f"{p['build_s']:.1f} ({p.get('build_cpu_s', float('nan')):.1f})",
-                _fmt(p["reload_s"], 2),
+                fmt(p["reload_s"], 2),
                 "–" if p["peak_rss_bytes"] is None else f"{p['peak_rss_bytes'] / 2**20:.0f}",
                 f"{1e3 * t['query_p50_s']:.0f} / {1e3 * t['query_p95_s']:.0f}",
                 f"{1e3 * t['query_cpu_p50_s']:.0f}",
                 _rate(t["home_solved"], t["home_pairs"]),
             )
         )
-    table = _md_table(
+    table = md_table(
         (
             "part", "extent [µm]", "n_c", "nodes", "largest SCC", "solved", "necessary",
             "solved of necessary", "oracle: possible", "solved of possible", "failures",
@@ -702,7 +683,7 @@ def format_reach(res: dict) -> str:
         if p.get("family", _family(p["name"])) in thin_names
     ]
     thin_table = (
-        _md_table(
+        md_table(
             (
                 "thin / slender / scanned part",
                 "extent [µm]",
@@ -743,7 +724,7 @@ def format_reach(res: dict) -> str:
     ]
 
     def target(label, measured, ok):
-        lines.append(f"| {label} | {measured} | {_pass(ok)} |")
+        lines.append(f"| {label} | {measured} | {pass_miss(ok)} |")
 
     nec_rate = t["solved_necessary"] / t["necessary"] if t["necessary"] else float("nan")
     if tc is not None:
@@ -862,7 +843,7 @@ def format_reach(res: dict) -> str:
 
 def plot_reach(res: dict, img_dir: Path, name: str = "bench-reach.png") -> Path:
     """Per part: solved share and necessary-condition share of the pairs (bars)."""
-    plt = _plt()
+    plt = pyplot()
     parts = res["parts"]
     labels = [p["name"] for p in parts]
     solved, nec = [], []
@@ -892,10 +873,6 @@ def plot_reach(res: dict, img_dir: Path, name: str = "bench-reach.png") -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
-
-
-# --------------------------------------------------------------------------------------
-# The ablation study (docs/reach.md)
 
 
 def run_ablation(cfg: ReachConfig, names: Sequence[str] | None, progress: Progress) -> dict:
@@ -951,12 +928,12 @@ def format_ablation(res: dict) -> str:
                 _rate(t["necessary"], t["pairs"]),
                 _rate(t["solved_necessary"], t["necessary"]),
                 _rate(t.get("home_solved", 0), t.get("home_pairs", 0)),
-                _fmt_int(r["nodes_median"]),
+                fmt_int(r["nodes_median"]),
                 f"{r['build_median_s']:.1f}",
                 _rate(t["plans_valid"], t["plans_checked"]),
             )
         )
-    table = _md_table(
+    table = md_table(
         (
             "variant", "what changes", "solved", "Δ vs default", "necessary",
             "solved of necessary", "from the CAD pose", "nodes (median)", "build [s] (median)",
@@ -968,10 +945,6 @@ def format_ablation(res: dict) -> str:
         f"Parts: {', '.join(res['parts'])}; {res['pairs']} Haar pairs per part (seed 0).\n\n"
         + table
     )
-
-
-# --------------------------------------------------------------------------------------
-# Command line (``probe-bench reach``)
 
 
 def add_reach_arguments(p) -> None:
@@ -1108,7 +1081,7 @@ def _write_reach_docs(res: dict, output: Path, command: str, stamp: str, clock) 
         section,
         f"## Reach benchmark{' — quick mode' if cfg['quick'] else ''}"
         + ("" if seed == 0 else f", held-out corpus seed {seed}")
-        + f"\n\nCommand: `{command}` ({stamp}).\n\n{_machine_md(res['machine'])}\n\n"
+        + f"\n\nCommand: `{command}` ({stamp}).\n\n{machine_md(res['machine'])}\n\n"
         f"{format_reach(res)}\n\n![reach per part](img/{img.name})\n",
     )
     clock(f"wrote {output / 'benchmarks.md'} and {img}")

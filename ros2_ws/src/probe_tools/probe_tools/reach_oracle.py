@@ -19,11 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from probe_common import cones
-from probe_common.probes import ProbeSet
 from scipy.spatial.transform import Rotation
 
-from probe_planner.core import stability
+from probe_common import cones
+from probe_common.probes import ProbeSet
+from probe_planner.core import stability, stability_tables
 from probe_planner.core.contacts import ContactSet, sample_contacts
 from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.params import PlannerParams
@@ -87,7 +87,7 @@ class DenseOracle:
 
     def _force_closure(self, triples: np.ndarray) -> np.ndarray:
         """Force closure of sorted contact triples (m, 3), memoised."""
-        key = stability.triple_index(triples[:, 0], triples[:, 1], triples[:, 2])
+        key = stability_tables.triple_index(triples[:, 0], triples[:, 1], triples[:, 2])
         out = np.zeros(len(triples), dtype=bool)
         todo = []
         for i, k in enumerate(key.tolist()):

@@ -20,10 +20,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from probe_common.rotations import angle_between, unit_quaternions
-from probe_common.validators import is_integer
 from scipy.spatial.transform import Rotation
 
+from probe_common.rotations import angle_between, unit_quaternions
+from probe_common.validators import is_integer
 from probe_planner.core.errors import InvalidRequestError
 from probe_planner.core.sampling import SAMPLING_KINDS, OrientationSet, sample_orientations
 

@@ -1,6 +1,6 @@
 // The review page's script: a three.js 3D view of the run and an SVG timeline, driven by
 // one time slider. Everything it shows comes from the JSON in #review-data, computed by
-// probe_cell/review_view.py (units µm, world frame z up, quaternions [x, y, z, w]).
+// probe_cell/review/view.py (units µm, world frame z up, quaternions [x, y, z, w]).
 // Frames are recorded samples; the slider moves along the timeline's axis (0..1), on
 // which the approach before the first step is squeezed.
 import * as THREE from 'three';

@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from probe_common.validators import checked_array
 from probe_planner.core.errors import InvalidRequestError
 
 __all__ = ["accessibility_margin", "accessible_along_rotation", "rotation_limits"]
@@ -34,13 +35,8 @@ _TWO_PI = 2.0 * math.pi
 
 def _as_array(value, tail: tuple[int, ...], ndim: int, name: str) -> np.ndarray:
     """Float64 array of ``ndim`` dims whose trailing dims are ``tail``; finite."""
-    array = np.asarray(value, dtype=np.float64)
-    if array.ndim != ndim or array.shape[array.ndim - len(tail) :] != tail:
-        expected = ", ".join(["n"] * (ndim - len(tail)) + [str(t) for t in tail])
-        raise InvalidRequestError(f"{name} must have shape ({expected}), got {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise InvalidRequestError(f"{name} must be finite")
-    return array
+    shape = (None,) * (ndim - len(tail)) + tail
+    return checked_array(value, shape, name, error=InvalidRequestError, finite=True, copy=False)
 
 
 def _check_phi_l(phi_l) -> float:

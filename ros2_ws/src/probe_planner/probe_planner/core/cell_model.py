@@ -1,8 +1,8 @@
 """The cell a manipulation graph is built from: its inputs and the orientation-independent
 stability tables (force closure of every contact triple, worst-case pull-off resistance).
 
-The inputs themselves (:class:`~probe_planner.core.graph_cache.CellSpec`) name the graph's
-cache file and live with the cache; this module turns them into a :class:`CellModel` by
+The inputs themselves (:class:`~probe_planner.core.cell_spec.CellSpec`) name the graph's
+cache file; this module turns them into a :class:`CellModel` by
 computing the tables (the paper's force-closure test, eqs. 3–6, and the adhesion model).
 """
 
@@ -11,15 +11,12 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from probe_planner.core import stability
+from probe_planner.core import stability_tables
+from probe_planner.core.cell_spec import CellSpec
 from probe_planner.core.params import PlannerParams
-
-if TYPE_CHECKING:
-    from probe_planner.core.graph_cache import CellSpec
 
 #: A progress callback of the builders: receives one human-readable line at a time.
 Progress = Callable[[str], None]
@@ -39,7 +36,7 @@ class CellModel:
     spec : CellSpec
         Contacts, probes, parameters, object (``points_object``, ``axes_world``, ``params``,
         ... are read through to it).
-    stability : stability.StabilityTable
+    stability : stability_tables.StabilityTable
         Force closure and quality of every contact triple.
     pulloff : ndarray of bool, shape (T, n) or None
         ``pulloff[t, c]``: triple ``t`` resists the worst-case pull-off of contact ``c``
@@ -47,7 +44,7 @@ class CellModel:
     """
 
     spec: CellSpec
-    stability: stability.StabilityTable
+    stability: stability_tables.StabilityTable
     pulloff: np.ndarray | None
 
     @property
@@ -99,7 +96,7 @@ def make_cell_model(spec: CellSpec, progress: Progress = no_progress) -> CellMod
     points, normals, params = spec.points_object, spec.normals_object, spec.params
     torque_scale = spec.torque_scale
     t0 = time.perf_counter()
-    table = stability.stability_table(
+    table = stability_tables.stability_table(
         points, normals, params.mu, params.f_max, params.pyramid_sides, torque_scale
     )
     progress(
@@ -109,7 +106,7 @@ def make_cell_model(spec: CellSpec, progress: Progress = no_progress) -> CellMod
     pulloff = None
     if params.adhesion:
         t0 = time.perf_counter()
-        pulloff = stability.pulloff_table(
+        pulloff = stability_tables.pulloff_table(
             table,
             points,
             normals,

@@ -55,11 +55,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
-from probe_common.validators import is_integer, positive_number
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from probe_common.validators import is_integer, positive_number
 from probe_planner.core.errors import InvalidRequestError, MeshError
 from probe_planner.core.mesh import ObjectModel
 

@@ -33,18 +33,20 @@ import enum
 import json
 import math
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 import numpy as np
-from probe_common.rotations import geodesic_angle
 from scipy.sparse.csgraph import breadth_first_order
 from scipy.spatial.transform import Rotation, Slerp
 
+from probe_common.rotations import geodesic_angle
 from probe_planner.core import eligibility
+from probe_planner.core.cell_model import CellModel
 from probe_planner.core.errors import NoPathError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from probe_planner.core.planner import Planner, PlanRequest
+from probe_planner.core.graph import ManipulationGraph
+from probe_planner.core.grasp_catalogue import GraspCatalogue
+from probe_planner.core.request import PlanRequest
+from probe_planner.core.sampling import OrientationSet
 
 #: Format tag of the JSON document of a failed plan (``probe-plan --output`` on exit 3).
 NO_PLAN_FORMAT = "probe-no-plan/1"
@@ -78,6 +80,27 @@ class FailureKind(enum.Enum):
 
 
 Quat = tuple[float, float, float, float]
+
+
+class Planner(Protocol):
+    """What the diagnosis reads of a :class:`probe_planner.core.planner.Planner`.
+
+    Named here, not imported: the planner calls the diagnosis when it finds no plan, so an
+    import the other way would make a cycle.
+    """
+
+    cell: CellModel
+    catalogue: GraspCatalogue
+    graph: ManipulationGraph
+    oset: OrientationSet
+    connect_k: int
+    connect_k_retry: int
+
+    def eligible_at(self, quat: np.ndarray) -> np.ndarray: ...
+
+    def build_query(
+        self, request: PlanRequest, *, reuse_buffers: bool = ..., connect_k: int | None = ...
+    ) -> Any: ...
 
 
 @dataclass(frozen=True)

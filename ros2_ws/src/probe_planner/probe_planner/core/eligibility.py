@@ -12,8 +12,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from probe_common import cones
 
+from probe_common import cones
 from probe_planner.core import accessibility
 from probe_planner.core.grasp_catalogue import PAIRS
 from probe_planner.core.parallel import map_chunks

@@ -1,21 +1,17 @@
 """One exception hierarchy for the planning core.
 
-Every error the core raises on purpose is a :class:`PlannerError`. The root and the two
-kinds the shared records raise too (:class:`InvalidRequestError`, :class:`ConfigError`)
-are defined in :mod:`probe_common.errors` and imported here, so the core's API names
-them. Each subclass carries a stable machine-readable ``code`` (the ``error_code``
-string of ``probe_msgs/srv/Plan``); the service turns any ``PlannerError`` into
+Every error the core raises on purpose is a :class:`PlannerError`, below the cell's one
+root (:class:`probe_common.errors.ProbeError`). ``PlannerError`` and the two kinds the
+shared records raise too (:class:`InvalidRequestError`, :class:`ConfigError`) are defined
+in :mod:`probe_common.errors` and imported here, so the core's API names them. Each
+subclass carries a stable machine-readable ``code`` (the ``error_code`` string of
+``probe_msgs/srv/Plan``); the service turns any ``PlannerError`` into
 ``success=false`` plus that code and the message, and nothing else crosses the boundary.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 from probe_common.errors import ConfigError, InvalidRequestError, PlannerError
-
-if TYPE_CHECKING:  # pragma: no cover
-    from probe_planner.core.diagnosis import NoPathDiagnosis
 
 __all__ = [
     "CacheError",
@@ -62,7 +58,10 @@ class NoPathError(PlannerError):
 
     code = "NO_PATH"
 
-    def __init__(self, message: str = "", diagnosis: NoPathDiagnosis | None = None) -> None:
+    # ``diagnosis`` is typed ``object``: the diagnosis module sits above this one (it
+    # imports the eligibility tests, which raise these errors), so naming its class here
+    # would make a cycle, even for type checkers.
+    def __init__(self, message: str = "", diagnosis: object | None = None) -> None:
         super().__init__(message)
         self.diagnosis = diagnosis
 

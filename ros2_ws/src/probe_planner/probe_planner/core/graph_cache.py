@@ -1,5 +1,5 @@
-"""The graph's disk cache: the inputs that name a graph (:class:`CellSpec` and its cache
-key), and saving, loading or building a graph under that name.
+"""The graph's disk cache: saving, loading or building a graph under the name its inputs
+give it (:class:`~probe_planner.core.cell_spec.CellSpec` and its cache key).
 
 One .npz per graph holds the graph *and* the orientation-independent stability tables,
 so a reload skips every expensive step (only the contact sampling, ~0.1 s, is redone:
@@ -8,73 +8,21 @@ the key is computed from its result, so a changed sampler never reuses a stale f
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
 
-from probe_planner.core import stability
+from probe_planner.core import stability_tables
 from probe_planner.core.cell_model import CellModel, Progress, make_cell_model, no_progress
+from probe_planner.core.cell_spec import CellSpec
 from probe_planner.core.errors import CacheError
 from probe_planner.core.graph import GraphStats, ManipulationGraph, build_graph
 from probe_planner.core.grasp_catalogue import make_grasp_catalogue
-from probe_planner.core.params import PlannerParams
 from probe_planner.core.sampling import sample_orientations
-
-CACHE_VERSION = 2
-
-
-@dataclass(frozen=True)
-class CellSpec:
-    """What a graph is built from: contacts, probes, parameters, object. It names the cache.
-
-    Attributes
-    ----------
-    points_object, normals_object : ndarray, shape (n, 3)
-        Contact points [µm] and unit outward normals, object frame (contact id = row + 1).
-    axes_world : ndarray, shape (4, 3)
-        Probe axes, tip → body, world frame.
-    half_angles : ndarray, shape (4,)
-        Physical cone half-angles φ_k [rad].
-    params : PlannerParams
-    torque_scale : float
-        Characteristic length [µm] dividing torques in wrench space (object radius).
-    object_digest : str
-        Digest of the object's mesh (``ObjectModel.digest``).
-    """
-
-    points_object: np.ndarray
-    normals_object: np.ndarray
-    axes_world: np.ndarray
-    half_angles: np.ndarray
-    params: PlannerParams
-    torque_scale: float
-    object_digest: str
-
-    def __post_init__(self) -> None:
-        for name in ("points_object", "normals_object", "axes_world", "half_angles"):
-            value = np.ascontiguousarray(getattr(self, name), dtype=float)
-            object.__setattr__(self, name, value)
-        object.__setattr__(self, "torque_scale", float(self.torque_scale))
-
-    def cache_key(self) -> str:
-        """Hex digest naming the graph: object, contacts, probes, parameters, code version."""
-        h = hashlib.sha256()
-        meta = {
-            "version": CACHE_VERSION,
-            "object": self.object_digest,
-            "params": self.params.to_dict(),
-            "torque_scale": self.torque_scale,
-        }
-        h.update(json.dumps(meta, sort_keys=True).encode())
-        for arr in (self.points_object, self.normals_object, self.axes_world, self.half_angles):
-            h.update(arr.tobytes())
-        return h.hexdigest()
 
 
 def default_cache_dir() -> Path:
@@ -123,7 +71,7 @@ def load_graph(path: Path, spec: CellSpec) -> ManipulationGraph:
             n = len(node_orient)
             adjacency = sp.csr_matrix((z["data"], z["indices"], z["indptr"]), shape=(n, n))
             edge_src = z["edge_src"]
-            table = stability.StabilityTable(
+            table = stability_tables.StabilityTable(
                 triples=z["triples"],
                 is_fc=z["is_fc"],
                 quality=z["quality"],

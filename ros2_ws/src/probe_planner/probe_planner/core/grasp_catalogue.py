@@ -11,9 +11,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from probe_common.probes import N_PROBES
 
-from probe_planner.core import stability
+from probe_common.probes import N_PROBES
+from probe_planner.core import stability_tables
 
 #: The six probe pairs (k < k'), and their code in ``PAIR_CODE[k, k']``.
 PAIRS = np.array([(0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3)], dtype=np.int64)
@@ -85,7 +85,7 @@ _PERMUTATIONS = np.array(
 )
 
 
-def make_grasp_catalogue(table: stability.StabilityTable) -> GraspCatalogue:
+def make_grasp_catalogue(table: stability_tables.StabilityTable) -> GraspCatalogue:
     """All probe assignments of the force-closure triples (6 orders × 4 idle probes)."""
     fc_rows = np.flatnonzero(table.is_fc)
     triples = np.asarray(table.triples, dtype=np.int64)[fc_rows]  # (F, 3)

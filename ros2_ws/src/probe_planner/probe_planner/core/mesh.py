@@ -35,10 +35,10 @@ from functools import cached_property
 
 import numpy as np
 import trimesh
-from probe_common.validators import is_integer
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from probe_common.validators import is_integer
 from probe_planner.core.errors import InvalidRequestError, MeshError
 from probe_planner.core.mesh_repair import close_surface, count_open_edges
 

@@ -16,7 +16,7 @@ with flat faces and curved surfaces, non-convex and without rotational symmetry:
 The committed files (``probe_planner/objects/<name>.ply``, binary PLY in µm) are what the
 planner loads; the generator functions here reproduce them exactly (tested), and
 
-    python -m probe_planner.core.objects --write
+    python -m probe_planner.cli.objects --write
 
 rewrites them; `python -m probe_tools.object_pictures DIR` draws one PNG per object with
 its contact points.
@@ -27,7 +27,6 @@ Object files from elsewhere are only read from a configured directory: see
 
 from __future__ import annotations
 
-import argparse
 import math
 import pathlib
 from collections.abc import Callable
@@ -259,23 +258,3 @@ def write_bundled(directory: str | pathlib.Path | None = None) -> list[pathlib.P
         path.write_bytes(GENERATORS[name]().export(file_type="ply", encoding="binary"))
         paths.append(path)
     return paths
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Command line: ``--write`` regenerates the bundled files (pictures of them:
-    ``python -m probe_tools.object_pictures DIR``)."""
-    parser = argparse.ArgumentParser(
-        prog="python -m probe_planner.core.objects", description=__doc__.splitlines()[0]
-    )
-    parser.add_argument("--write", action="store_true", help="regenerate the bundled meshes")
-    parser.add_argument("--out", type=pathlib.Path, help="directory for --write (default: package)")
-    args = parser.parse_args(argv)
-    if not args.write:
-        parser.error("nothing to do: give --write")
-    for path in write_bundled(args.out):
-        print(f"wrote {path}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -6,7 +6,6 @@ import math
 from dataclasses import asdict, dataclass, fields, replace
 
 from probe_common.validators import is_integer
-
 from probe_planner.core.errors import ConfigError
 
 SAMPLINGS = ("octa", "ico")

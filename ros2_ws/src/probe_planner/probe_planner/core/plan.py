@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
+
 from probe_common.probes import N_PROBES
 from probe_common.rotations import checked_quaternion
 from probe_common.steps import StepKind
-from scipy.spatial.transform import Rotation
-
 from probe_planner.core.errors import ConfigError, InvalidRequestError
 from probe_planner.core.params import PlannerParams
 
@@ -43,7 +43,8 @@ Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
 
-def _vec3(value: Any, name: str) -> Vec3:
+def checked_vec3(value: Any, name: str) -> Vec3:
+    """Three finite numbers as a tuple of floats, or :class:`InvalidRequestError` naming them."""
     arr = np.asarray(value, dtype=float)
     if arr.shape != (3,) or not np.all(np.isfinite(arr)):
         raise InvalidRequestError(f"{name} must be 3 finite numbers, got {value!r}")
@@ -415,11 +416,11 @@ def _step_from_dict(d: dict, index: int) -> Step:
         if kind == "rotate":
             return RotateStep(
                 grasp=_grasp(d["grasp"], f"{where}.grasp"),
-                axis_world=_vec3(d["axis"], f"{where}.axis"),
+                axis_world=checked_vec3(d["axis"], f"{where}.axis"),
                 angle=float(d["angle"]),
                 orientation_before=_quat(d["orientation_before"], f"{where}.orientation_before"),
                 orientation_after=_quat(d["orientation_after"], f"{where}.orientation_after"),
-                position=_vec3(d.get("position", [0.0, 0.0, 0.0]), f"{where}.position"),
+                position=checked_vec3(d.get("position", [0.0, 0.0, 0.0]), f"{where}.position"),
             )
         if kind == "gait":
             forces = d.get("forces", [None] * N_PROBES)
@@ -430,18 +431,20 @@ def _step_from_dict(d: dict, index: int) -> Step:
                 grasp_before=_grasp(d["grasp_before"], f"{where}.grasp_before"),
                 grasp_after=_grasp(d["grasp_after"], f"{where}.grasp_after"),
                 forces=tuple(
-                    None if f is None else _vec3(f, f"{where}.forces[{k}]")
+                    None if f is None else checked_vec3(f, f"{where}.forces[{k}]")
                     for k, f in enumerate(forces)
                 ),
-                position=_vec3(d.get("position", [0.0, 0.0, 0.0]), f"{where}.position"),
+                position=checked_vec3(d.get("position", [0.0, 0.0, 0.0]), f"{where}.position"),
                 gait_cost=float(d.get("cost", math.pi)),
             )
         if kind == "translate":
             return TranslateStep(
                 grasp=_grasp(d.get("grasp", [0, 0, 0, 0]), f"{where}.grasp"),
                 orientation=_quat(d.get("orientation", [0, 0, 0, 1]), f"{where}.orientation"),
-                position_before=_vec3(d.get("position_before", [0, 0, 0]), f"{where}.position"),
-                delta=_vec3(d["delta"], f"{where}.delta"),
+                position_before=checked_vec3(
+                    d.get("position_before", [0, 0, 0]), f"{where}.position"
+                ),
+                delta=checked_vec3(d["delta"], f"{where}.delta"),
             )
     except KeyError as exc:
         raise InvalidRequestError(f"{where} lacks the key {exc.args[0]!r}") from None
@@ -468,7 +471,7 @@ def plan_from_dict(doc: dict) -> Plan:
         return Plan(
             object_name=str(doc["object"]["name"]),
             mesh=str(doc["object"]["mesh"]),
-            center_mesh=_vec3(doc["object"]["center"], "object.center"),
+            center_mesh=checked_vec3(doc["object"]["center"], "object.center"),
             params=params,
             probe_axes_world=np.array([p["axis"] for p in probes], dtype=float),
             probe_half_angles=np.array([p["half_angle"] for p in probes], dtype=float),
@@ -476,10 +479,10 @@ def plan_from_dict(doc: dict) -> Plan:
             contact_points=np.array([c["point"] for c in contacts], dtype=float).reshape(-1, 3),
             contact_normals=np.array([c["normal"] for c in contacts], dtype=float).reshape(-1, 3),
             start_orientation=_quat(doc["start"]["orientation"], "start.orientation"),
-            start_position=_vec3(doc["start"]["position"], "start.position"),
+            start_position=checked_vec3(doc["start"]["position"], "start.position"),
             start_grasp=_grasp(doc["start"]["grasp"], "start.grasp"),
             goal_orientation=_quat(doc["goal"]["orientation"], "goal.orientation"),
-            goal_position=_vec3(doc["goal"]["position"], "goal.position"),
+            goal_position=checked_vec3(doc["goal"]["position"], "goal.position"),
             steps=tuple(_step_from_dict(s, i) for i, s in enumerate(doc["steps"])),
             mesh_sha256=str(doc["object"].get("mesh_sha256", "")),
             mesh_repairs=tuple(str(r) for r in doc["object"].get("repairs", ())),

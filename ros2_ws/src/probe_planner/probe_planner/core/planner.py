@@ -19,7 +19,6 @@ The search is A* with the geodesic-angle heuristic (:mod:`probe_planner.core.sea
 from __future__ import annotations
 
 import itertools
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -28,16 +27,23 @@ from pathlib import Path
 
 import numpy as np
 import scipy.sparse as sp
-from probe_common.probes import ProbeSet
-from probe_common.rotations import angle_between, nearest_orientations
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.transform import Rotation
 
-from probe_planner.core import diagnosis, eligibility, stability, transitions
+from probe_common.probes import ProbeSet
+from probe_common.rotations import angle_between, nearest_orientations
+from probe_planner.core import (
+    diagnosis,
+    eligibility,
+    grasp_forces,
+    stability_tables,
+    transitions,
+)
 from probe_planner.core.cell_model import Progress, no_progress
+from probe_planner.core.cell_spec import CellSpec
 from probe_planner.core.contacts import ContactSet, require_contacts, sample_contacts
-from probe_planner.core.errors import IneligibleGraspError, InvalidRequestError, NoPathError
-from probe_planner.core.graph_cache import CellSpec, load_or_build_graph
+from probe_planner.core.errors import IneligibleGraspError, NoPathError
+from probe_planner.core.graph_cache import load_or_build_graph
 from probe_planner.core.grasp_catalogue import PAIR_CODE, max_shared_assignments
 from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.params import PlannerParams
@@ -47,50 +53,12 @@ from probe_planner.core.plan import (
     Plan,
     RotateStep,
     TranslateStep,
-    _quat,
-    _vec3,
 )
+from probe_planner.core.request import PlanRequest
 from probe_planner.core.search import QueryGraph, SearchWorkspace, astar
 
 #: Gait force solutions a planner keeps (each a few hundred bytes).
 _FORCE_CACHE_SIZE = 20_000
-
-
-@dataclass(frozen=True)
-class PlanRequest:
-    """One planning query.
-
-    Attributes
-    ----------
-    start_orientation, goal_orientation : tuple of 4 float
-        Unit quaternions ``[x, y, z, w]``, object→world.
-    start_position, goal_position : tuple of 3 float
-        Object position c, world frame [µm].
-    start_grasp : tuple of 4 int or None
-        Contact id per probe (0 = idle) currently holding the object, or None to let the
-        planner choose.
-    time_limit : float or None
-        Search time limit [s].
-    """
-
-    start_orientation: tuple[float, float, float, float]
-    goal_orientation: tuple[float, float, float, float]
-    start_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    goal_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    start_grasp: tuple[int, int, int, int] | None = None
-    time_limit: float | None = None
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "start_orientation", _quat(self.start_orientation, "start"))
-        object.__setattr__(self, "goal_orientation", _quat(self.goal_orientation, "goal"))
-        object.__setattr__(self, "start_position", _vec3(self.start_position, "start position"))
-        object.__setattr__(self, "goal_position", _vec3(self.goal_position, "goal position"))
-        if self.start_grasp is not None:
-            object.__setattr__(self, "start_grasp", Grasp(tuple(self.start_grasp)).contacts)
-        if self.time_limit is not None and not (
-            math.isfinite(self.time_limit) and self.time_limit > 0
-        ):
-            raise InvalidRequestError(f"time_limit must be > 0 s, got {self.time_limit!r}")
 
 
 @dataclass(frozen=True)
@@ -218,7 +186,7 @@ class Planner:
         if bad:
             return f"unknown contact id(s) {bad}: this object has contacts 1..{n}"
         idx = np.array([g.contacts[k] - 1 for k in g.active_probes])
-        row = stability.triple_index(*np.sort(idx)[:, None])
+        row = stability_tables.triple_index(*np.sort(idx)[:, None])
         if not self.cell.stability.is_fc[int(np.ravel(row)[0])]:
             return f"contacts {sorted((idx + 1).tolist())} are not a force-closure grasp"
         R = Rotation.from_quat(quat).as_matrix()[None]
@@ -771,7 +739,7 @@ class Planner:
             if len(self._forces) >= _FORCE_CACHE_SIZE:
                 self._forces.pop(next(iter(self._forces)))  # oldest first
             idx = np.array(contacts)
-            self._forces[key] = stability.pulloff_forces(
+            self._forces[key] = grasp_forces.pulloff_forces(
                 self.cell.points_object[idx],
                 self.cell.normals_object[idx],
                 self.cell.points_object[detach],

@@ -33,11 +33,11 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from probe_common.validators import is_integer
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial.transform import Rotation
 
+from probe_common.validators import is_integer
 from probe_planner.core.errors import ConfigError
 
 __all__ = [

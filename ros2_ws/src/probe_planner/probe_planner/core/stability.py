@@ -1,5 +1,9 @@
 """Grasp stability: force closure, its quality, and the worst-case pull-off test.
 
+The wrench polytope of a contact triple and the tests on it. The tables of every triple of a
+contact set are :mod:`probe_planner.core.stability_tables`; the force set-points (OSQP) are
+:mod:`probe_planner.core.grasp_forces`.
+
 Everything here lives in the OBJECT frame. Weight is neglected, so stability does not
 depend on the object's orientation and is computed once per contact set.
 
@@ -40,51 +44,44 @@ Tolerances (conservative: the boundary counts as "not stable")
 * Force closure iff ``epsilon > FC_TOL * f_max`` (``FC_TOL = 1e-9``).
 * Pull-off resisted iff ``-w_po`` lies at least ``PULLOFF_TOL * f_max`` inside ``P``
   (``PULLOFF_TOL = 1e-9``), measured as Euclidean distance in the scaled wrench space.
-* ``solve_grasp_forces`` accepts a solution (OSQP, or the exact NNLS fallback when OSQP's
-  fails) only if, after clipping to the bounds, the equilibrium residual (∞-norm, scaled
-  wrench) is at most ``FORCE_RESIDUAL_TOL * f_max`` (1e-6).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
-import osqp
-import scipy.linalg
-import scipy.optimize
-import scipy.sparse as sp
 
+from probe_common.validators import checked_array
 from probe_planner.core.errors import InvalidRequestError
 from probe_planner.core.parallel import map_chunks
 
 __all__ = [
     "FC_TOL",
-    "FORCE_RESIDUAL_TOL",
+    "PATTERNS",
     "PULLOFF_TOL",
-    "StabilityTable",
+    "TRIPLE_CHUNK",
+    "check_parameters",
+    "finite_vectors",
     "force_closure",
     "friction_pyramid",
     "grasp_wrench_matrix",
-    "pulloff_forces",
+    "normalised_candidates",
+    "pulloff_margin",
     "pulloff_resisted",
-    "pulloff_table",
     "pulloff_wrench",
-    "solve_grasp_forces",
-    "stability_table",
-    "triple_index",
+    "unit_normals",
     "wrench_halfspaces",
 ]
+
 
 FC_TOL = 1e-9
 """Force closure iff quality > FC_TOL * f_max (scaled wrench units, µN)."""
 
+
 PULLOFF_TOL = 1e-9
 """A pull-off is resisted iff -w_po is at least PULLOFF_TOL * f_max inside the polytope."""
 
-FORCE_RESIDUAL_TOL = 1e-6
-"""Largest accepted equilibrium residual of a force solution, relative to f_max."""
 
 # Candidates from dependent constraint patterns come out (numerically) zero. Only exact
 # zeros must be dropped: any non-zero direction, however noisy, still gives a valid
@@ -92,15 +89,12 @@ FORCE_RESIDUAL_TOL = 1e-6
 # test wrong; dropping a genuine facet could. Hence an absolute, tiny threshold.
 _DEGENERATE = 1e-200
 
+
 # Triples per chunk of the vectorised candidate evaluation (bounds memory to ~100 MB).
-_CHUNK = 512
+TRIPLE_CHUNK = 512
 
 
-# --------------------------------------------------------------------------------------
-# Validation
-
-
-def _check_scalars(mu: float, f_max: float, sides: int, torque_scale: float) -> None:
+def check_parameters(mu: float, f_max: float, sides: int, torque_scale: float) -> None:
     if not (isinstance(mu, (int, float, np.floating)) and math.isfinite(mu) and mu > 0):
         raise InvalidRequestError(f"mu must be finite and > 0, got {mu!r}")
     if not (math.isfinite(f_max) and f_max > 0):
@@ -111,29 +105,20 @@ def _check_scalars(mu: float, f_max: float, sides: int, torque_scale: float) -> 
         raise InvalidRequestError(f"torque_scale must be finite and > 0, got {torque_scale!r}")
 
 
-def _as_vectors(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.shape[arr.ndim - len(shape_tail) :] != shape_tail or arr.ndim < len(shape_tail):
-        raise InvalidRequestError(
-            f"{name} must have shape (..., {', '.join(map(str, shape_tail))}), got {arr.shape}"
-        )
-    if not np.all(np.isfinite(arr)):
-        raise InvalidRequestError(f"{name} contains non-finite values")
-    return arr
+def finite_vectors(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
+    return checked_array(
+        value, (..., *shape_tail), name, error=InvalidRequestError, finite=True, copy=False
+    )
 
 
-def _as_normals(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
-    arr = _as_vectors(name, value, shape_tail)
+def unit_normals(name: str, value, shape_tail: tuple[int, ...]) -> np.ndarray:
+    arr = finite_vectors(name, value, shape_tail)
     norm = np.linalg.norm(arr, axis=-1)
     if arr.size and np.max(np.abs(norm - 1.0)) > 1e-6:
         raise InvalidRequestError(
             f"{name} must be unit vectors, got norms in [{norm.min():.6g}, {norm.max():.6g}]"
         )
     return arr / norm[..., None]
-
-
-# --------------------------------------------------------------------------------------
-# Friction pyramid and grasp matrix
 
 
 def friction_pyramid(normals_object: np.ndarray, mu: float, sides: int) -> np.ndarray:
@@ -159,8 +144,8 @@ def friction_pyramid(normals_object: np.ndarray, mu: float, sides: int) -> np.nd
     edges_object : ndarray, shape (..., S, 3)
         Unit edge directions of the force the probe applies on the object, object frame.
     """
-    _check_scalars(mu, 1.0, sides, 1.0)
-    n = _as_normals("normals_object", normals_object, (3,))
+    check_parameters(mu, 1.0, sides, 1.0)
+    n = unit_normals("normals_object", normals_object, (3,))
     axis = np.argmin(np.abs(n), axis=-1)
     helper = np.eye(3)[axis]
     t1 = np.cross(n, helper)
@@ -196,8 +181,8 @@ def grasp_wrench_matrix(
         Column ``k·S + j`` is the scaled wrench of unit force along edge j of contact k, so
         ``G @ lambda`` is the scaled wrench ``(f, τ/L)`` [µN] of the edge magnitudes.
     """
-    _check_scalars(mu, 1.0, sides, torque_scale)
-    p = _as_vectors("points_object", points_object, (3,))
+    check_parameters(mu, 1.0, sides, torque_scale)
+    p = finite_vectors("points_object", points_object, (3,))
     e = friction_pyramid(normals_object, mu, sides)
     if e.shape[:-2] != p.shape[:-1]:
         raise InvalidRequestError(
@@ -227,14 +212,10 @@ def pulloff_wrench(
     wrench : ndarray, shape (..., 6)
         Force [µN] and torque about O [µN·µm], object frame.
     """
-    p = _as_vectors("detach_points", detach_points, (3,))
-    n = _as_normals("detach_normals", detach_normals, (3,))
+    p = finite_vectors("detach_points", detach_points, (3,))
+    n = unit_normals("detach_normals", detach_normals, (3,))
     force = f_pulloff * n
     return np.concatenate([force, np.cross(p, force)], axis=-1)
-
-
-# --------------------------------------------------------------------------------------
-# Candidate facet directions of the wrench polytope of contact triples
 
 
 def _face_data(edges: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -330,7 +311,7 @@ def _edge_wrenches(p: np.ndarray, e: np.ndarray) -> np.ndarray:
     return g.reshape(p.shape[0], -1, 6)
 
 
-def _normalised_candidates(
+def normalised_candidates(
     p: np.ndarray,
     e: np.ndarray,
     n: np.ndarray,
@@ -362,8 +343,8 @@ def _normalised_candidates(
 
 
 def _prepare_triples(points, normals, mu, sides, name="points"):
-    p = _as_vectors(name, points, (3, 3))
-    n = _as_normals("normals", normals, (3, 3))
+    p = finite_vectors(name, points, (3, 3))
+    n = unit_normals("normals", normals, (3, 3))
     if p.shape != n.shape:
         raise InvalidRequestError(f"{name} {p.shape} and normals {n.shape} must match")
     p = p.reshape(-1, 3, 3)
@@ -391,17 +372,17 @@ def _quality_chunk(p, n, e, L, f_max):
     for patterns in _STAGES:
         if not alive.size:
             break
-        _, hp, hn = _normalised_candidates(p[alive], e[alive], n[alive], L, patterns=patterns)
+        _, hp, hn = normalised_candidates(p[alive], e[alive], n[alive], L, patterns=patterns)
         best[alive] = np.minimum(best[alive], f_max * np.minimum(hp.min(axis=1), hn.min(axis=1)))
         alive = alive[best[alive] > FC_TOL * f_max]
     return np.where(best > FC_TOL * f_max, best, 0.0)
 
 
 def _quality(p, n, e, L, f_max):
-    """Exact epsilon of each triple (chunks of ``_CHUNK`` triples on the build's workers:
+    """Exact epsilon of each triple (chunks of ``TRIPLE_CHUNK`` triples on the build's workers:
     :mod:`probe_planner.core.parallel`; the same bits whatever their number)."""
     T = p.shape[0]
-    bounds = [(s, min(s + _CHUNK, T)) for s in range(0, T, _CHUNK)]
+    bounds = [(s, min(s + TRIPLE_CHUNK, T)) for s in range(0, T, TRIPLE_CHUNK)]
     parts = map_chunks(
         lambda b: _quality_chunk(*(x[b[0] : b[1]] for x in (p, n, e)), L, f_max), bounds
     )
@@ -441,7 +422,7 @@ def force_closure(
         Radius of the largest origin-centred ball of scaled wrenches ``(f, τ/L)`` the
         bounded contact forces can resist; 0 when not force closure.
     """
-    _check_scalars(mu, f_max, sides, torque_scale)
+    check_parameters(mu, f_max, sides, torque_scale)
     p, n, e = _prepare_triples(points, normals, mu, sides)
     quality = _quality(p, n, e, float(torque_scale), float(f_max))
     return quality > 0.0, quality
@@ -476,16 +457,16 @@ def wrench_halfspaces(
     b : ndarray, shape (T, K) [µN]
         Offsets (``+inf`` on dropped rows).
     """
-    _check_scalars(mu, f_max, sides, torque_scale)
+    check_parameters(mu, f_max, sides, torque_scale)
     p, n, e = _prepare_triples(points, normals, mu, sides)
     L = float(torque_scale)
-    twists, hp, hn = _normalised_candidates(p, e, n, L, full=True)
+    twists, hp, hn = normalised_candidates(p, e, n, L, full=True)
     # Scaled-space normal of twist (v, ω) is (v, L ω) (it pairs with (f, τ/L)).
     A = np.concatenate([twists[..., :3], L * twists[..., 3:]], axis=-1)
     return np.concatenate([A, -A], axis=1), f_max * np.concatenate([hp, hn], axis=1)
 
 
-def _pulloff_margin(twists, h_pos, h_neg, x):
+def pulloff_margin(twists, h_pos, h_neg, x):
     """Largest ``u·x − h(u)`` over the signed candidates: (T,K,6), (T,K), (T,D,6) -> (T,D).
 
     Negative: ``x`` is inside the polytope by at least that distance (scaled wrench space);
@@ -531,7 +512,7 @@ def pulloff_resisted(
     -------
     resisted : ndarray of bool, shape (T, D)
     """
-    _check_scalars(mu, f_max, sides, torque_scale)
+    check_parameters(mu, f_max, sides, torque_scale)
     if not (math.isfinite(f_pulloff) and f_pulloff >= 0):
         raise InvalidRequestError(f"f_pulloff must be finite and >= 0, got {f_pulloff!r}")
     p, n, e = _prepare_triples(points, normals, mu, sides)
@@ -545,382 +526,10 @@ def pulloff_resisted(
         )
     L = float(torque_scale)
     out = np.zeros(x.shape[:2], dtype=bool)
-    chunk = max(1, _CHUNK // max(1, x.shape[1] // 8))
+    chunk = max(1, TRIPLE_CHUNK // max(1, x.shape[1] // 8))
     for s in range(0, T, chunk):
         sl = slice(s, min(s + chunk, T))
-        twists, hp, hn = _normalised_candidates(p[sl], e[sl], n[sl], L, full=True)
-        margin = _pulloff_margin(twists, f_max * hp, f_max * hn, x[sl])
+        twists, hp, hn = normalised_candidates(p[sl], e[sl], n[sl], L, full=True)
+        margin = pulloff_margin(twists, f_max * hp, f_max * hn, x[sl])
         out[sl] = margin < -PULLOFF_TOL * f_max
     return out
-
-
-# --------------------------------------------------------------------------------------
-# Tables over all C(n, 3) triples
-
-
-def _binom2(x):
-    return x * (x - 1) // 2
-
-
-def _binom3(x):
-    return x * (x - 1) * (x - 2) // 6
-
-
-def triple_index(i, j, k) -> np.ndarray:
-    """Row of the contact triple {i, j, k} in a :class:`StabilityTable` (vectorised).
-
-    Rows follow the combinatorial number system (colexicographic order): the sorted
-    triple ``a < b < c`` is row ``C(c, 3) + C(b, 2) + a``, independent of n.
-
-    Parameters
-    ----------
-    i, j, k : int or array_like of int (broadcastable)
-        Distinct 0-based contact indices, in any order.
-
-    Returns
-    -------
-    row : ndarray of int64 (broadcast shape)
-    """
-    stacked = np.stack(np.broadcast_arrays(*(np.asarray(x) for x in (i, j, k))), axis=-1)
-    if not np.issubdtype(stacked.dtype, np.integer):
-        if not np.all(np.mod(stacked, 1) == 0):
-            raise InvalidRequestError(f"contact indices must be integers, got {stacked!r}")
-    s = np.sort(stacked.astype(np.int64), axis=-1)
-    if np.any(s[..., 0] < 0):
-        raise InvalidRequestError(f"contact indices must be >= 0, got minimum {s.min()}")
-    if np.any((s[..., 0] == s[..., 1]) | (s[..., 1] == s[..., 2])):
-        raise InvalidRequestError("the three contact indices of a triple must be distinct")
-    return _binom3(s[..., 2]) + _binom2(s[..., 1]) + s[..., 0]
-
-
-def _all_triples(n: int) -> np.ndarray:
-    """All sorted triples of range(n) in colexicographic order, shape (C(n,3), 3)."""
-    c = np.arange(n)
-    a, b, cc = np.meshgrid(c, c, c, indexing="ij")
-    keep = (a < b) & (b < cc)
-    t = np.stack([a[keep], b[keep], cc[keep]], axis=-1)
-    return t[np.argsort(triple_index(t[:, 0], t[:, 1], t[:, 2]))]
-
-
-# eq=False: field-wise == on ndarrays is ambiguous; identity equality is what callers need.
-@dataclass(frozen=True, eq=False)
-class StabilityTable:
-    """Force closure and quality of every contact triple of one contact set.
-
-    Attributes
-    ----------
-    triples : ndarray of int64, shape (T, 3)
-        All C(n, 3) sorted triples (0-based contact indices); row ``t`` is
-        ``triple_index(*triples[t])`` (colexicographic order).
-    is_fc : ndarray of bool, shape (T,)
-    quality : ndarray, shape (T,) [µN]
-        ε of :func:`force_closure`, 0 where not force closure.
-    n_contacts : int
-    mu, f_max, sides, torque_scale
-        The parameters the table was computed with (checked by :func:`pulloff_table`).
-    """
-
-    triples: np.ndarray
-    is_fc: np.ndarray
-    quality: np.ndarray
-    n_contacts: int
-    mu: float
-    f_max: float
-    sides: int
-    torque_scale: float
-
-    def index(self, i, j, k) -> np.ndarray:
-        """Row of triple {i, j, k} (vectorised), checked against ``n_contacts``."""
-        stacked = np.stack(np.broadcast_arrays(*(np.asarray(x) for x in (i, j, k))))
-        if stacked.size and stacked.max() >= self.n_contacts:
-            raise InvalidRequestError(
-                f"contact index {stacked.max()} out of range 0..{self.n_contacts - 1}"
-            )
-        return triple_index(i, j, k)
-
-
-def _check_contact_set(points, normals):
-    p = _as_vectors("points", points, (3,))
-    n = _as_normals("normals", normals, (3,))
-    if p.ndim != 2 or p.shape != n.shape:
-        raise InvalidRequestError(
-            f"points and normals must both have shape (n, 3), got {p.shape} and {n.shape}"
-        )
-    if p.shape[0] < 3:
-        raise InvalidRequestError(f"need at least 3 contacts, got {p.shape[0]}")
-    return p, n
-
-
-def stability_table(
-    points: np.ndarray,
-    normals: np.ndarray,
-    mu: float,
-    f_max: float,
-    sides: int,
-    torque_scale: float,
-) -> StabilityTable:
-    """Force closure and quality of all C(n, 3) triples of a contact set.
-
-    Parameters
-    ----------
-    points : ndarray, shape (n, 3) [µm]
-        Contact points, object frame.
-    normals : ndarray, shape (n, 3)
-        Unit outward normals, object frame.
-    mu, f_max, sides, torque_scale
-        As in :func:`force_closure`.
-
-    Returns
-    -------
-    StabilityTable
-    """
-    _check_scalars(mu, f_max, sides, torque_scale)
-    p, n = _check_contact_set(points, normals)
-    triples = _all_triples(p.shape[0])
-    is_fc, quality = force_closure(p[triples], n[triples], mu, f_max, sides, torque_scale)
-    for arr in (triples, is_fc, quality):
-        arr.setflags(write=False)
-    return StabilityTable(
-        triples=triples,
-        is_fc=is_fc,
-        quality=quality,
-        n_contacts=int(p.shape[0]),
-        mu=float(mu),
-        f_max=float(f_max),
-        sides=int(sides),
-        torque_scale=float(torque_scale),
-    )
-
-
-def pulloff_table(
-    table: StabilityTable,
-    points: np.ndarray,
-    normals: np.ndarray,
-    mu: float,
-    f_max: float,
-    f_pulloff: float,
-    sides: int,
-    torque_scale: float,
-    *,
-    chunk: int = 64,
-) -> np.ndarray:
-    """Worst-case pull-off resistance of every force-closure triple against every contact.
-
-    Parameters
-    ----------
-    table : StabilityTable
-        From :func:`stability_table` on the same contacts and parameters.
-    points, normals : ndarray, shape (n, 3)
-        The contact set (object frame).
-    mu, f_max, f_pulloff, sides, torque_scale
-        As in :func:`pulloff_resisted`; must equal the table's.
-    chunk : int
-        Triples evaluated at once (memory ~ chunk · 1600 · n · 8 bytes).
-
-    Returns
-    -------
-    resisted : ndarray of bool, shape (T, n)
-        ``resisted[t, c]``: triple ``t`` is force closure, ``c`` is not one of its
-        contacts, and the triple resists the pull-off of a probe detaching from ``c``.
-    """
-    _check_scalars(mu, f_max, sides, torque_scale)
-    if not (math.isfinite(f_pulloff) and f_pulloff >= 0):
-        raise InvalidRequestError(f"f_pulloff must be finite and >= 0, got {f_pulloff!r}")
-    p, n = _check_contact_set(points, normals)
-    given = (float(mu), float(f_max), int(sides), float(torque_scale), int(p.shape[0]))
-    stored = (table.mu, table.f_max, table.sides, table.torque_scale, table.n_contacts)
-    if given != stored:
-        raise InvalidRequestError(
-            f"pulloff_table parameters (mu, f_max, sides, torque_scale, n) = {given} do not "
-            f"match the stability table's {stored}"
-        )
-    T, nc = len(table.triples), p.shape[0]
-    out = np.zeros((T, nc), dtype=bool)
-    x_all = -pulloff_wrench(p, n, f_pulloff)  # (n, 6), unscaled
-    rows = np.flatnonzero(table.is_fc)
-    L = float(torque_scale)
-    e_all = friction_pyramid(n, mu, sides)
-
-    def rows_chunk(start: int) -> None:
-        # Each chunk writes its own rows of ``out``: the chunks run on the build's threads.
-        r = rows[start : start + chunk]
-        tri = table.triples[r]
-        twists, hp, hn = _normalised_candidates(p[tri], e_all[tri], n[tri], L, full=True)
-        x = np.broadcast_to(x_all, (len(r), nc, 6))
-        margin = _pulloff_margin(twists, f_max * hp, f_max * hn, x)
-        out[r] = margin < -PULLOFF_TOL * f_max
-
-    map_chunks(rows_chunk, range(0, rows.size, chunk))
-    out[np.arange(T)[:, None], table.triples] = False
-    return out
-
-
-# --------------------------------------------------------------------------------------
-# Force set-points (OSQP)
-
-
-def solve_grasp_forces(
-    points: np.ndarray,
-    normals: np.ndarray,
-    wrench_ext: np.ndarray,
-    mu: float,
-    f_max: float,
-    sides: int,
-    torque_scale: float,
-) -> np.ndarray | None:
-    """Smallest contact forces balancing an external wrench (OSQP QP).
-
-    Minimises ``Σ λ²`` subject to ``G λ = -ŵ_ext``, ``λ >= 0``, per-contact
-    ``Σ_j λ_kj <= f_max`` (pyramid edges, scaled wrench space). The equality is eliminated
-    through the null space of ``G`` and the remaining least-distance problem is solved by
-    OSQP (polished); if OSQP's answer fails the check (ADMM stalls on ill-conditioned
-    grasps, ε ≲ 1e-3·f_max), the exact Lawson–Hanson NNLS method decides instead.
-
-    Parameters
-    ----------
-    points : ndarray, shape (m, 3) [µm]
-        Grasping contact points, object frame.
-    normals : ndarray, shape (m, 3)
-        Unit outward normals, object frame.
-    wrench_ext : ndarray, shape (6,)
-        External wrench on the object: force [µN] and torque about O [µN·µm], object frame.
-    mu, f_max, sides, torque_scale
-        As in :func:`force_closure`.
-
-    Returns
-    -------
-    forces : ndarray, shape (m, 3) [µN] or None
-        Force each probe applies ON THE OBJECT, object frame (rotate to world with R).
-        Every returned solution is checked: edge magnitudes clipped to ``λ >= 0`` and
-        ``Σ_j λ_kj <= f_max`` (so each force is inside its inscribed pyramid and
-        ``|f_k| <= f_max`` exactly), equilibrium residual (∞-norm, scaled wrench) <=
-        ``FORCE_RESIDUAL_TOL·f_max``. None when no checked solution exists (infeasible QP).
-    """
-    _check_scalars(mu, f_max, sides, torque_scale)
-    p, n = _as_vectors("points", points, (3,)), _as_normals("normals", normals, (3,))
-    if p.ndim != 2 or p.shape != n.shape or p.shape[0] < 1:
-        raise InvalidRequestError(
-            f"points and normals must both have shape (m, 3), got {p.shape} and {n.shape}"
-        )
-    w = _as_vectors("wrench_ext", wrench_ext, (6,))
-    if w.shape != (6,):
-        raise InvalidRequestError(f"wrench_ext must have shape (6,), got {w.shape}")
-    L = float(torque_scale)
-    target = -np.concatenate([w[:3], w[3:] / L])  # scaled wrench the probes must apply
-    m = p.shape[0]
-    G = grasp_wrench_matrix(p, n, mu, sides, L)  # (6, m·S)
-    # λ = λ_p + N y with λ_p = G⁺ target (row space) and N an orthonormal null-space basis:
-    # the equality holds by construction and Σλ² = |λ_p|² + |y|², so the QP becomes a
-    # least-distance problem in y with inequality constraints only. (The direct form with
-    # Gλ = target as equality rows makes ADMM stall on ill-conditioned grasps.)
-    lam_p, *_ = np.linalg.lstsq(G, target, rcond=None)
-    if not np.max(np.abs(G @ lam_p - target)) <= FORCE_RESIDUAL_TOL * f_max:
-        return None  # target outside the span of the contact wrenches (collinear contacts)
-    null = scipy.linalg.null_space(G)  # (m·S, r)
-    sums = np.kron(np.eye(m), np.ones((1, sides)))
-    # Constraints C y >= d:  λ_p + N y >= 0  and  f_max - B(λ_p + N y) >= 0.
-    C = np.vstack([null, -sums @ null])
-    d = np.concatenate([-lam_p, sums @ lam_p - f_max])
-    for solve in (_ldp_osqp, _ldp_nnls):
-        y = solve(C, d)
-        lam = _checked_lambda(y, lam_p, null, G, target, m, sides, f_max)
-        if lam is not None:
-            return np.einsum("kj,kji->ki", lam, friction_pyramid(n, mu, sides))
-    return None
-
-
-def _ldp_osqp(C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
-    """min |y|² s.t. C y >= d with OSQP (polished, tight tolerances); None if it fails."""
-    if C.shape[1] == 0:
-        return np.zeros(0)
-    solver = osqp.OSQP()
-    solver.setup(
-        sp.eye(C.shape[1], format="csc") * 2.0,
-        np.zeros(C.shape[1]),
-        sp.csc_matrix(C),
-        d,
-        np.full(len(d), np.inf),
-        verbose=False,
-        polishing=True,
-        eps_abs=1e-10,
-        eps_rel=1e-10,
-        adaptive_rho_interval=25,
-        max_iter=20000,
-    )
-    res = solver.solve(raise_error=False)
-    accepted = {
-        int(osqp.SolverStatus.OSQP_SOLVED),
-        int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE),
-        int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED),
-    }
-    if res.info.status_val not in accepted or res.x is None:
-        return None
-    return np.asarray(res.x, dtype=float)
-
-
-def _ldp_nnls(C: np.ndarray, d: np.ndarray) -> np.ndarray | None:
-    """Exact least-distance programming (Lawson & Hanson 1974, ch. 23) via NNLS.
-
-    min |y|² s.t. C y >= d: solve min |E u - f|, u >= 0 with E = [Cᵀ; dᵀ], f = e_last;
-    with residual r = E u - f, y = -r[:-1] / r[-1], and r = 0 means infeasible. Used when
-    OSQP's (ADMM) answer does not pass the check, which happens on ill-conditioned grasps.
-    """
-    if C.shape[1] == 0:
-        return np.zeros(0) if np.all(d <= 0) else None
-    E = np.vstack([C.T, d[None, :]])
-    f = np.zeros(E.shape[0])
-    f[-1] = 1.0
-    try:
-        u, _ = scipy.optimize.nnls(E, f, maxiter=50 * E.shape[1])
-    except RuntimeError:
-        return None
-    r = E @ u - f
-    if not abs(r[-1]) > 1e-12:
-        return None
-    return -r[:-1] / r[-1]
-
-
-def _checked_lambda(y, lam_p, null, G, target, m, sides, f_max) -> np.ndarray | None:
-    """Edge magnitudes (m, S) from y, clipped to the bounds and verified; None if not."""
-    if y is None or not np.all(np.isfinite(y)):
-        return None
-    lam = np.maximum(lam_p + null @ y, 0.0).reshape(m, sides)
-    # Pull any tiny bound excess back onto the bound (changes the wrench by <= the excess).
-    total = lam.sum(axis=1)
-    lam *= np.where(total > f_max, f_max / np.maximum(total, 1e-300), 1.0)[:, None]
-    residual = np.max(np.abs(G @ lam.ravel() - target))
-    return lam if residual <= FORCE_RESIDUAL_TOL * f_max else None
-
-
-def pulloff_forces(
-    points3: np.ndarray,
-    normals3: np.ndarray,
-    detach_point: np.ndarray,
-    detach_normal: np.ndarray,
-    mu: float,
-    f_max: float,
-    f_pulloff: float,
-    sides: int,
-    torque_scale: float,
-) -> np.ndarray | None:
-    """Force set-points of the grasping probes while a probe detaches (worst case).
-
-    Parameters
-    ----------
-    points3, normals3 : ndarray, shape (m, 3)
-        Remaining grasping contacts (object frame, µm / unit outward), usually m = 3.
-    detach_point, detach_normal : ndarray, shape (3,)
-        Contact of the detaching probe (object frame).
-    mu, f_max, f_pulloff, sides, torque_scale
-        As in :func:`pulloff_resisted`.
-
-    Returns
-    -------
-    forces : ndarray, shape (m, 3) [µN] or None
-        Forces ON THE OBJECT (object frame) balancing the pull-off ``+f_pulloff·n`` at the
-        detaching contact; None if they do not exist.
-    """
-    if not (math.isfinite(f_pulloff) and f_pulloff >= 0):
-        raise InvalidRequestError(f"f_pulloff must be finite and >= 0, got {f_pulloff!r}")
-    w = pulloff_wrench(np.reshape(detach_point, 3), np.reshape(detach_normal, 3), f_pulloff)
-    return solve_grasp_forces(points3, normals3, w, mu, f_max, sides, torque_scale)

@@ -21,9 +21,9 @@ import itertools
 from typing import TYPE_CHECKING
 
 import numpy as np
+
 from probe_common import cones
 from probe_common.probes import N_PROBES
-
 from probe_planner.core import accessibility
 from probe_planner.core.grasp_catalogue import PAIR_CODE, PAIRS
 from probe_planner.core.parallel import map_chunks
