@@ -117,7 +117,7 @@ def test_units_of_a_mesh_file(cache, tmp_path, capsys):
 
 
 def test_an_internal_error_is_one_line_without_a_traceback(cache, capsys, monkeypatch):
-    from probe_planner.core import cli
+    from probe_planner.cli import plan as cli
 
     def broken(*_args, **_kwargs):
         raise RuntimeError("forced by the test")
