@@ -321,7 +321,10 @@ def planner_process(
     node = rclpy.create_node(client_name, context=context, namespace=namespace)
     executor.add_node(node)
     try:
-        planner = cls(process, executor, node.create_client(Plan, "plan"), **fields)
+        from probe_common.ros import interfaces
+
+        plan_client = node.create_client(Plan, interfaces.PLAN_SERVICE)
+        planner = cls(process, executor, plan_client, **fields)
         wait_for(
             lambda: planner.client.service_is_ready() or not planner.alive(),
             ready_timeout,
@@ -477,6 +480,7 @@ def driver_cell(ros_context: RosTestContext, ros_import: Callable[[str], ModuleT
         from sensor_msgs.msg import JointState
         from std_msgs.msg import Empty
 
+        from probe_common.ros import interfaces
         from probe_driver_sim.node import DriverSimNode
 
         namespace = f"/driver_test_{uuid.uuid4().hex[:8]}"
@@ -494,12 +498,14 @@ def driver_cell(ros_context: RosTestContext, ros_import: Callable[[str], ModuleT
         c = DriverCell(
             ros_context,
             driver,
-            client.create_publisher(ManipulationPlan, "execute", 10),
-            client.create_publisher(Empty, "cancel", 10),
+            client.create_publisher(
+                ManipulationPlan, interfaces.EXECUTE_TOPIC, interfaces.TOPIC_QOS
+            ),
+            client.create_publisher(Empty, interfaces.CANCEL_TOPIC, interfaces.TOPIC_QOS),
         )
         client.create_subscription(
             PoseArray,
-            "tip_poses",
+            interfaces.TIP_POSES_TOPIC,
             lambda m: c.tips.append(
                 (_stamp_ns(m.header), np.array([_um(p.position) for p in m.poses]))
             ),
@@ -512,9 +518,11 @@ def driver_cell(ros_context: RosTestContext, ros_import: Callable[[str], ModuleT
                 (_stamp_ns(m.header), _um(m.pose.position), np.array([o.x, o.y, o.z, o.w]))
             )
 
-        client.create_subscription(PoseStamped, "object_pose", on_object, 1000)
-        client.create_subscription(JointState, "joint_states", c.joints.append, 1000)
-        client.create_subscription(ExecutionStatus, "execution_status", c.statuses.append, 1000)
+        client.create_subscription(PoseStamped, interfaces.OBJECT_POSE_TOPIC, on_object, 1000)
+        client.create_subscription(JointState, interfaces.JOINT_STATES_TOPIC, c.joints.append, 1000)
+        client.create_subscription(
+            ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, c.statuses.append, 1000
+        )
         c.wait_for(
             lambda: (
                 c.execute.get_subscription_count() > 0

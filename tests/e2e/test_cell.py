@@ -18,6 +18,8 @@ from conftest import REPO_ROOT, require_module, wait_for
 
 from probe_tools.processes import child_env
 
+interfaces = require_module("probe_common.ros.interfaces")
+
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
@@ -303,7 +305,7 @@ def test_the_demo_plan_response_is_small_and_names_no_host_path(demo, cache_dir,
     )
     ros_context.nodes.append(node)
     ros_context.executor.add_node(node)
-    client = ros_context.create_node("size_client").create_client(Plan, "plan")
+    client = ros_context.create_node("size_client").create_client(Plan, interfaces.PLAN_SERVICE)
     ros_context.wait_for(client.service_is_ready, 30.0, message="/plan")
     sizes = {}
     for include in (False, True):

@@ -16,8 +16,10 @@ import math
 import time
 
 import pytest
-from conftest import CAM_GOAL
+from conftest import CAM_GOAL, require_module
 from scipy.spatial.transform import Rotation
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 
@@ -70,9 +72,11 @@ def test_a_slip_mid_plan_is_detected_replanned_and_the_goal_reached(
     node = ros_context.create_node("closed_loop_client")
     disturbances: list[str] = []
     truth: list = []
-    node.create_subscription(String, "disturbances", lambda m: disturbances.append(m.data), 50)
-    node.create_subscription(PoseStamped, "object_pose", truth.append, 10)
-    client = ActionClient(node, Reorient, "reorient")
+    node.create_subscription(
+        String, interfaces.DISTURBANCES_TOPIC, lambda m: disturbances.append(m.data), 50
+    )
+    node.create_subscription(PoseStamped, interfaces.OBJECT_POSE_TOPIC, truth.append, 10)
+    client = ActionClient(node, Reorient, interfaces.REORIENT_ACTION)
     ros_context.wait_for(client.server_is_ready, 60, "the /reorient action server")
 
     goal = Reorient.Goal(
@@ -111,7 +115,9 @@ def test_a_slip_mid_plan_is_detected_replanned_and_the_goal_reached(
     # A second goal starts from the part in hand (the measured pose, the held grasp);
     # cancelling it stops the motion and the goal ends CANCELED.
     statuses: list = []
-    node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 100)
+    node.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 100
+    )
     feedback.clear()
     goal.goal_orientation = Quaternion(w=1.0)
     sent = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))

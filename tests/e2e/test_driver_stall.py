@@ -30,8 +30,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from conftest import require_module
 
 from probe_common.stamps import ns_from_stamp
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 RATE = 100.0  # the driver's default control rate [Hz]
 PERIOD_NS = round(1e9 / RATE)
@@ -138,8 +141,10 @@ def test_no_gap_while_plans_are_checked(
         ("execution_status", ExecutionStatus),
     ):
         node.create_subscription(cls, topic, recorder(topic), 10_000)
-    execute = node.create_publisher(ManipulationPlan, "execute", 10)
-    cancel = node.create_publisher(Empty, "cancel", 10)
+    execute = node.create_publisher(
+        ManipulationPlan, interfaces.EXECUTE_TOPIC, interfaces.TOPIC_QOS
+    )
+    cancel = node.create_publisher(Empty, interfaces.CANCEL_TOPIC, interfaces.TOPIC_QOS)
 
     def wait(cond, timeout, what):
         if not driver.alive():

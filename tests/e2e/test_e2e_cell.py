@@ -12,8 +12,10 @@ import signal
 
 import numpy as np
 import pytest
-from conftest import plan_service_handshake
+from conftest import plan_service_handshake, require_module
 from scipy.spatial.transform import Rotation
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 
@@ -59,9 +61,13 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
 
     node = ros_context.create_node("e2e_client")
     statuses: list = []
-    node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 100)
-    execute_pub = node.create_publisher(ManipulationPlan, "execute", 10)
-    client = node.create_client(PlanSrv, "plan")
+    node.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 100
+    )
+    execute_pub = node.create_publisher(
+        ManipulationPlan, interfaces.EXECUTE_TOPIC, interfaces.TOPIC_QOS
+    )
+    client = node.create_client(PlanSrv, interfaces.PLAN_SERVICE)
     ros_context.wait_for(client.service_is_ready, 60, "the /plan service")
     plan_service_handshake(client, executor=ros_context.executor)
     ros_context.wait_for(
@@ -157,7 +163,7 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
 
     # Replay reproduces the tip-pose stream, count and content.
     received: list = []
-    node.create_subscription(PoseArray, "tip_poses", received.append, 5000)
+    node.create_subscription(PoseArray, interfaces.TIP_POSES_TOPIC, received.append, 5000)
     replay = python_process(
         [
             *_main("probe_cell.replay"),

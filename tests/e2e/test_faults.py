@@ -23,7 +23,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import wait_for
+from conftest import require_module, wait_for
 
 from probe_driver.errors import DriverConfigError
 from probe_driver_sim.driver import (
@@ -32,6 +32,8 @@ from probe_driver_sim.driver import (
     ExecutionState,
     restart_message,
 )
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]
 
@@ -159,16 +161,20 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
     statuses: list = []
     node.create_subscription(
         PoseArray,
-        "tip_poses",
+        interfaces.TIP_POSES_TOPIC,
         lambda m: (
             tips.append(np.array([_um(p.position) for p in m.poses])),
             tip_stamps.append(stamp_ns(m.header.stamp)),
         ),
         1000,
     )
-    node.create_subscription(PoseStamped, "object_pose", objects.append, 1000)
-    node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 1000)
-    execute = node.create_publisher(ManipulationPlan, "execute", 10)
+    node.create_subscription(PoseStamped, interfaces.OBJECT_POSE_TOPIC, objects.append, 1000)
+    node.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 1000
+    )
+    execute = node.create_publisher(
+        ManipulationPlan, interfaces.EXECUTE_TOPIC, interfaces.TOPIC_QOS
+    )
 
     driver = None  # the driver process now running
 
@@ -311,7 +317,7 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
         planner's reader has matched; that request is never seen. Planning is idempotent,
         so the test resends (the times compared are the server's own ``planning_time``).
         """
-        client = ros_context.create_node(name).create_client(PlanSrv, "plan")
+        client = ros_context.create_node(name).create_client(PlanSrv, interfaces.PLAN_SERVICE)
         try:
             wait_for(
                 lambda: "serving /plan" in planner.output() or not planner.alive(),

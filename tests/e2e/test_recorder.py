@@ -16,6 +16,7 @@ import signal
 import time
 
 import pytest
+from conftest import require_module
 from mcap.reader import make_reader
 
 from probe_cell.errors import RecordingError
@@ -26,6 +27,8 @@ from probe_cell.mcap_io.reader import (
     read_metadata,
 )
 from probe_cell.rosbag2_qos import parse_offered_qos_profiles
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = pytest.mark.ros
 
@@ -265,7 +268,9 @@ def _stream_until_signal(ros_context, msgs, python_process, tmp_path, sig: int):
         ]
     )
     node = ros_context.create_node("tip_source")
-    pub = node.create_publisher(g.PoseArray, "/tip_poses", recording_qos(1000))
+    pub = node.create_publisher(
+        g.PoseArray, interfaces.absolute(interfaces.TIP_POSES_TOPIC), recording_qos(1000)
+    )
     ros_context.wait_for(
         lambda: pub.get_subscription_count() >= 1 or not child.alive(),
         20.0,

@@ -15,7 +15,7 @@ import uuid
 
 import numpy as np
 import pytest
-from conftest import plan_service_handshake
+from conftest import plan_service_handshake, require_module
 from scipy.spatial.transform import Rotation
 
 from probe_cell.scene import (
@@ -38,6 +38,8 @@ from probe_planner.core.plan import (
     plan_from_dict,
     plan_to_dict,
 )
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 # -- cones -------------------------------------------------------------------------------
 
@@ -470,8 +472,8 @@ def test_scene_node_draws_every_tick_it_publishes_from_that_tick(
         ros_context.executor.add_node(node)
     client = ros_context.create_node(f"scene_test_{uuid.uuid4().hex[:6]}", namespace=namespace)
     scenes: list = []
-    client.create_subscription(MarkerArray, "scene", scenes.append, 100)
-    plan_client = client.create_client(Plan, "plan")
+    client.create_subscription(MarkerArray, interfaces.SCENE_TOPIC, scenes.append, 100)
+    plan_client = client.create_client(Plan, interfaces.PLAN_SERVICE)
     ros_context.wait_for(plan_client.service_is_ready, 20.0, "/plan")
     plan_service_handshake(plan_client, executor=ros_context.executor)
 
@@ -565,12 +567,20 @@ def test_scene_node_survives_malformed_input(ros_context, ros_import):
     ros_context.executor.add_node(scene)
     client = ros_context.create_node("scene_bad_client", namespace=namespace)
     got: list = []
-    client.create_subscription(MarkerArray, "scene", got.append, 10)
+    client.create_subscription(MarkerArray, interfaces.SCENE_TOPIC, got.append, 10)
     pubs = {
-        "tips": client.create_publisher(PoseArray, "tip_poses", 10),
-        "status": client.create_publisher(ExecutionStatus, "execution_status", 10),
-        "object": client.create_publisher(PoseStamped, "object_pose", 10),
-        "plan": client.create_publisher(ManipulationPlan, "execute", 10),
+        "tips": client.create_publisher(
+            PoseArray, interfaces.TIP_POSES_TOPIC, interfaces.TOPIC_QOS
+        ),
+        "status": client.create_publisher(
+            ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, interfaces.TOPIC_QOS
+        ),
+        "object": client.create_publisher(
+            PoseStamped, interfaces.OBJECT_POSE_TOPIC, interfaces.TOPIC_QOS
+        ),
+        "plan": client.create_publisher(
+            ManipulationPlan, interfaces.EXECUTE_TOPIC, interfaces.TOPIC_QOS
+        ),
     }
     ros_context.wait_for(
         lambda: (

@@ -640,16 +640,44 @@ def _allowed(enclave: ET.Element, kind: str, permission: str) -> set[str]:
     }
 
 
+#: The cell's interface names (topics, services, actions): one module, read without ROS.
+INTERFACES = WS_SRC / "probe_common" / "probe_common" / "ros" / "interfaces.py"
+
+
+def _interface_names() -> dict[str, str]:
+    """{constant: name} of the string constants of ``probe_common.ros.interfaces``."""
+    out = {}
+    for node in ast.parse(INTERFACES.read_text()).body:
+        if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant):
+            if isinstance(node.value.value, str):
+                out.update({t.id: node.value.value for t in node.targets})
+    return out
+
+
+def _name_value(node: ast.AST) -> str | None:
+    """The interface name an argument gives: a literal, an interfaces constant or
+    ``absolute(CONSTANT)``; None for anything else."""
+    if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "absolute" and node.args:
+        node = node.args[0]
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        return node.value
+    if isinstance(node, ast.Name):
+        return _interface_names().get(node.id)
+    return None
+
+
 def _string_calls(path: Path, func: str, arg: int) -> set[str]:
-    """Literal string arguments number ``arg`` of calls to ``func`` in a source file."""
+    """Names (literal or from the interfaces module) of argument ``arg`` of calls to ``func``."""
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if isinstance(node, ast.Call):
             name = node.func.attr if isinstance(node.func, ast.Attribute) else ""
             name = name or getattr(node.func, "id", "")
-            if name == func and len(node.args) > arg and isinstance(node.args[arg], ast.Constant):
-                # An absolute name ("/clock": one per graph) is the policy's topic too.
-                out.add(node.args[arg].value.lstrip("/"))
+            if name == func and len(node.args) > arg:
+                value = _name_value(node.args[arg])
+                if value is not None:
+                    # An absolute name ("/clock": one per graph) is the policy's topic too.
+                    out.add(value.lstrip("/"))
     return out
 
 
@@ -698,6 +726,11 @@ def test_security_policy_matches_the_nodes():
     planner, driver, recorder = (
         enclaves[e] for e in ("/probe_planner", "/probe_driver_sim", "/probe_recorder")
     )
+    # The names are read (a test that compared empty sets could not fail).
+    assert _string_calls(planner_py, "create_publisher", 1) == {"execute"}
+    assert _string_calls(planner_py, "create_service", 1) == {"plan"}
+    assert {"execute", "cancel"} <= _string_calls(driver_py, "create_subscription", 1)
+    assert {"tip_poses", "clock"} <= _string_calls(driver_py, "create_publisher", 1)
     assert _string_calls(planner_py, "create_publisher", 1) <= _allowed(planner, "topic", "publish")
     assert _string_calls(planner_py, "create_service", 1) <= _allowed(planner, "service", "reply")
     assert _string_calls(driver_py, "create_publisher", 1) <= _allowed(driver, "topic", "publish")
@@ -705,10 +738,11 @@ def test_security_policy_matches_the_nodes():
         driver, "topic", "subscribe"
     )
     cell_topics = next(
-        ast.literal_eval(n.value)
+        {_name_value(k) for k in n.value.keys}
         for n in ast.walk(ast.parse(recorder_py.read_text()))
         if isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "CELL_TOPICS"
     )
+    assert None not in cell_topics and len(cell_topics) == 7
     assert {t.lstrip("/") for t in cell_topics} <= _allowed(recorder, "topic", "subscribe")
     scene = enclaves["/probe_scene"]
     assert _string_calls(scene_py, "create_publisher", 1) <= _allowed(scene, "topic", "publish")

@@ -13,7 +13,10 @@ import uuid
 
 import numpy as np
 import pytest
+from conftest import require_module
 from scipy.spatial.transform import Rotation
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = pytest.mark.ros
 
@@ -37,7 +40,7 @@ def test_the_camera_measures_the_truth_late_noisy_and_with_covariance(ros_contex
     ros_context.nodes.append(camera)
     ros_context.executor.add_node(camera)
     node = ros_context.create_node("truth_source", namespace=ns)
-    pub = node.create_publisher(PoseStamped, "object_pose", 10)
+    pub = node.create_publisher(PoseStamped, interfaces.OBJECT_POSE_TOPIC, interfaces.TOPIC_QOS)
     got: list = []
     received: list[int] = []
 
@@ -45,7 +48,9 @@ def test_the_camera_measures_the_truth_late_noisy_and_with_covariance(ros_contex
         got.append(msg)
         received.append(node.get_clock().now().nanoseconds)
 
-    node.create_subscription(PoseWithCovarianceStamped, "object_pose_measured", on_measured, 50)
+    node.create_subscription(
+        PoseWithCovarianceStamped, interfaces.OBJECT_POSE_MEASURED_TOPIC, on_measured, 50
+    )
     truth_q = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_quat()
     sent: dict[tuple[int, int], float] = {}
 

@@ -24,6 +24,8 @@ import yaml
 from conftest import plan_service_handshake, require_module, wait_for
 from scipy.spatial.transform import Rotation
 
+interfaces = require_module("probe_common.ros.interfaces")
+
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(180)]
 
 GENERATIONS = 3
@@ -124,7 +126,7 @@ def cell(tmp_path_factory):
             context,
             executor,
             node,
-            client_node.create_client(Plan, "plan"),
+            client_node.create_client(Plan, interfaces.PLAN_SERVICE),
             namespace,
             objects_dir,
             node.cached_planners,
@@ -140,7 +142,9 @@ def cell(tmp_path_factory):
         assert reached, "bracket reaches none of the candidate goals at N = 3"
         with_gait = [goal for no_gait, goal in reached if not no_gait]
         c.goal = (with_gait or [goal for _, goal in reached])[0]
-        client_node.create_subscription(ManipulationPlan, "execute", c.executed.append, 10)
+        client_node.create_subscription(
+            ManipulationPlan, interfaces.EXECUTE_TOPIC, c.executed.append, 10
+        )
         c.wait_for(
             lambda: c.client.service_is_ready() and node._execute_pub.get_subscription_count() > 0,
             10.0,

@@ -55,6 +55,18 @@ from probe_cell.recorder import CELL_TOPICS, LIVE_TOPICS, McapRecorder
 from probe_cell.review.render import render_review
 from probe_common.execution import ExecutionState
 from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.interfaces import (
+    CANCEL_TOPIC,
+    EXECUTION_STATUS_TOPIC,
+    FOLLOWER_QOS,
+    OBJECT_POSE_TOPIC,
+    PLAN_SERVICE,
+    REORIENT_ACTION,
+    SCENE_TOPIC,
+    TIP_POSES_TOPIC,
+    TOPIC_QOS,
+    absolute,
+)
 from probe_common.stamps import ns_from_stamp
 from probe_planner.cli.args import ArgumentParser, quaternion_arg
 
@@ -183,7 +195,7 @@ def _wait(event: threading.Event, stop: threading.Event, timeout: float) -> bool
 
 def _plan_and_execute(args, client_node, status: dict, done: threading.Event, stop: _Stop) -> int:
     """Call /plan with ``execute=true`` and wait for the driver; the exit status."""
-    cli = client_node.create_client(PlanSrv, "plan")
+    cli = client_node.create_client(PlanSrv, PLAN_SERVICE)
     t0 = time.monotonic()
     while not cli.service_is_ready():
         if stop.is_set():
@@ -248,7 +260,7 @@ def _reorient(args, client_node, status: dict, stop: _Stop) -> int:
 
     from probe_common.ros.geometry_conversions import quaternion_msg_from_quat
 
-    client = ActionClient(client_node, Reorient, "reorient")
+    client = ActionClient(client_node, Reorient, REORIENT_ACTION)
     status["action_client"] = client
     t0 = time.monotonic()
     while not client.server_is_ready():
@@ -341,10 +353,11 @@ def _wait_recorded(recorder: McapRecorder, scene, status: dict, timeout: float =
         return
 
     def recorded() -> bool:
-        got_status = recorder.latest_publish_ns("/execution_status") or 0
+        got_status = recorder.latest_publish_ns(absolute(EXECUTION_STATUS_TOPIC)) or 0
         last_scene = scene.last_scene_ns
         scene_done = last_scene is not None and last_scene[0] >= end_ns
-        got_scene = scene_done and (recorder.latest_publish_ns("/scene") or 0) >= last_scene[1]
+        scene_ns = recorder.latest_publish_ns(absolute(SCENE_TOPIC)) or 0
+        got_scene = scene_done and scene_ns >= last_scene[1]
         return got_status >= end_ns and got_scene
 
     deadline = time.monotonic() + timeout
@@ -481,9 +494,11 @@ def main(argv: list[str] | None = None) -> int:
             q = msg.pose.orientation
             status["truth"] = (q.x, q.y, q.z, q.w)
 
-        client_node.create_subscription(ExecutionStatus, "execution_status", on_status, 50)
-        client_node.create_subscription(PoseStamped, "object_pose", on_truth, 10)
-        cancel_pub = client_node.create_publisher(Empty, "cancel", 10)
+        client_node.create_subscription(
+            ExecutionStatus, EXECUTION_STATUS_TOPIC, on_status, FOLLOWER_QOS
+        )
+        client_node.create_subscription(PoseStamped, OBJECT_POSE_TOPIC, on_truth, TOPIC_QOS)
+        cancel_pub = client_node.create_publisher(Empty, CANCEL_TOPIC, TOPIC_QOS)
         spinners = [
             threading.Thread(target=_spin_until, args=(ex, spin_stop), daemon=True)
             for ex in executors
@@ -527,7 +542,7 @@ def main(argv: list[str] | None = None) -> int:
                 f"recorded motion: {(status['stamp_ns'] - status['start_ns']) / 1e9:.3f} s "
                 "(first executing status to the last status)"
             )
-        if counts.get("/tip_poses", 0) == 0:
+        if counts.get(absolute(TIP_POSES_TOPIC), 0) == 0:
             _log("nothing to review (no tip poses recorded)")
         else:
             files = render_review(mcap_path, out / "review")

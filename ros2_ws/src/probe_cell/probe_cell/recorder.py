@@ -61,6 +61,19 @@ from probe_cell.rosbag2_qos import (
 from probe_cell.schemas import header_stamp_ns, normalize_type_name, schema_name
 from probe_common.errors import ProbeError
 from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.interfaces import (
+    CLOCK_TOPIC,
+    DISTURBANCES_TOPIC,
+    EXECUTE_TOPIC,
+    EXECUTION_STATUS_TOPIC,
+    JOINT_STATES_TOPIC,
+    OBJECT_POSE_MEASURED_TOPIC,
+    OBJECT_POSE_TOPIC,
+    SCENE_TOPIC,
+    TIP_POSES_TOPIC,
+    absolute,
+    reliable_qos,
+)
 from probe_common.ros.node_runner import split_ros_args
 from probe_planner.conversions import plan_document_from_msg
 
@@ -74,21 +87,21 @@ __all__ = [
 
 #: The cell's topics and their types (docs/recording.md); recorded by default.
 CELL_TOPICS: dict[str, str] = {
-    "/execute": "probe_msgs/msg/ManipulationPlan",
-    "/tip_poses": "geometry_msgs/msg/PoseArray",
-    "/joint_states": "sensor_msgs/msg/JointState",
-    "/object_pose": "geometry_msgs/msg/PoseStamped",
-    "/execution_status": "probe_msgs/msg/ExecutionStatus",
-    "/scene": "visualization_msgs/msg/MarkerArray",
-    "/clock": "rosgraph_msgs/msg/Clock",
+    absolute(EXECUTE_TOPIC): "probe_msgs/msg/ManipulationPlan",
+    absolute(TIP_POSES_TOPIC): "geometry_msgs/msg/PoseArray",
+    absolute(JOINT_STATES_TOPIC): "sensor_msgs/msg/JointState",
+    absolute(OBJECT_POSE_TOPIC): "geometry_msgs/msg/PoseStamped",
+    absolute(EXECUTION_STATUS_TOPIC): "probe_msgs/msg/ExecutionStatus",
+    absolute(SCENE_TOPIC): "visualization_msgs/msg/MarkerArray",
+    CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
 }
 
 #: What the closed loop adds (``probe-cell --profile/--closed-loop`` and ``probe-recorder``
 #: by default record these too): the camera's measured pose and the driver's disturbances
 #: (JSON, docs/driver.md "Disturbance profiles").
 LIVE_TOPICS: dict[str, str] = {
-    "/object_pose_measured": "geometry_msgs/msg/PoseWithCovarianceStamped",
-    "/disturbances": "std_msgs/msg/String",
+    absolute(OBJECT_POSE_MEASURED_TOPIC): "geometry_msgs/msg/PoseWithCovarianceStamped",
+    absolute(DISTURBANCES_TOPIC): "std_msgs/msg/String",
 }
 
 PLAN_TYPE = "probe_msgs/msg/ManipulationPlan"
@@ -124,12 +137,7 @@ RECORDING_QOS_DEPTH = 10_000
 def recording_qos(depth: int = RECORDING_QOS_DEPTH) -> QoSProfile:
     """Reliable, volatile, keep-last ``depth``: compatible with reliable publishers of
     either durability, and deep enough for kHz bursts while the executor is busy."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
-    )
+    return reliable_qos(depth)
 
 
 def _ns(duration) -> int:

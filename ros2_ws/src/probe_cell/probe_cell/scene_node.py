@@ -43,12 +43,18 @@ from visualization_msgs.msg import MarkerArray
 
 from probe_cell import scene_rewrite
 from probe_cell.scene_builder import SceneBuilder, SceneSettings
+from probe_common.ros.interfaces import (
+    EXECUTE_TOPIC,
+    EXECUTION_STATUS_TOPIC,
+    OBJECT_POSE_TOPIC,
+    SCENE_TOPIC,
+    TIP_POSES_TOPIC,
+    TOPIC_QOS,
+)
 from probe_common.ros.node_runner import spin_node, split_ros_args
 from probe_common.stamps import ns_from_stamp
 
 __all__ = ["SceneNode", "main"]
-
-QOS_DEPTH = 10
 
 #: The node's ROS parameters (one per :class:`SceneSettings` field, defaults from it).
 _DESCRIPTIONS = {
@@ -100,17 +106,17 @@ class SceneNode(Node):
         #: None: with :meth:`McapRecorder.latest_publish_ns`, tells when a recorder has it.
         self.last_scene_ns: tuple[int, int] | None = None
 
-        self._pub = self.create_publisher(MarkerArray, "scene", QOS_DEPTH)
+        self._pub = self.create_publisher(MarkerArray, SCENE_TOPIC, TOPIC_QOS)
         # Raw: the plan's size is checked before it is deserialised (as in the driver).
         self.create_subscription(
-            ManipulationPlan, "execute", self.builder.add_plan, QOS_DEPTH, raw=True
+            ManipulationPlan, EXECUTE_TOPIC, self.builder.add_plan, TOPIC_QOS, raw=True
         )
         for cls, topic in (
-            (PoseArray, "tip_poses"),
-            (PoseStamped, "object_pose"),
-            (ExecutionStatus, "execution_status"),
+            (PoseArray, TIP_POSES_TOPIC),
+            (PoseStamped, OBJECT_POSE_TOPIC),
+            (ExecutionStatus, EXECUTION_STATUS_TOPIC),
         ):
-            self.create_subscription(cls, topic, self._on_message, QOS_DEPTH)
+            self.create_subscription(cls, topic, self._on_message, TOPIC_QOS)
         self.get_logger().info(
             f"ready: scene at up to {self.settings.rate:g} Hz, scale {self.settings.scale:g}, "
             f"objects from {self.settings.objects_dir or 'the bundled set'}"

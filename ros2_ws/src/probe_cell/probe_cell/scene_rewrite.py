@@ -34,9 +34,16 @@ from probe_cell.mcap_io.reader import (
 from probe_cell.mcap_io.writer import CdrMcapWriter
 from probe_cell.recorder import PLAN_TYPE
 from probe_cell.scene_builder import SceneBuilder, SceneSettings
+from probe_common.ros.interfaces import (
+    EXECUTION_STATUS_TOPIC,
+    OBJECT_POSE_TOPIC,
+    SCENE_TOPIC,
+    TIP_POSES_TOPIC,
+    absolute,
+)
 from probe_common.stamps import ns_from_stamp
 
-__all__ = ["SCENE_TOPIC", "SceneReport", "add_scene", "main"]
+__all__ = ["SceneReport", "add_scene", "main"]
 
 
 @dataclass(frozen=True)
@@ -57,11 +64,10 @@ class SceneReport:
     warnings: tuple[str, ...]
 
 
-SCENE_TOPIC = "/scene"
 _INPUTS = {
-    "/tip_poses": ("geometry_msgs/msg/PoseArray", PoseArray),
-    "/object_pose": ("geometry_msgs/msg/PoseStamped", PoseStamped),
-    "/execution_status": ("probe_msgs/msg/ExecutionStatus", ExecutionStatus),
+    absolute(TIP_POSES_TOPIC): ("geometry_msgs/msg/PoseArray", PoseArray),
+    absolute(OBJECT_POSE_TOPIC): ("geometry_msgs/msg/PoseStamped", PoseStamped),
+    absolute(EXECUTION_STATUS_TOPIC): ("probe_msgs/msg/ExecutionStatus", ExecutionStatus),
 }
 
 
@@ -120,11 +126,11 @@ def add_scene(
             writer.add_metadata(name, record)
         for name, media_type, data in read_attachments(source):
             writer.add_attachment(name, media_type, data)
-        writer.add_channel(SCENE_TOPIC, "visualization_msgs/msg/MarkerArray")
+        writer.add_channel(absolute(SCENE_TOPIC), "visualization_msgs/msg/MarkerArray")
         for i, message in enumerate(iter_raw_messages(source), start=1):
             if progress is not None and i % 10_000 == 0:
                 progress(i)
-            if message.topic == SCENE_TOPIC:
+            if message.topic == absolute(SCENE_TOPIC):
                 continue
             if message.topic not in writer.topic_types:
                 writer.add_channel(message.topic, message.schema_name)
@@ -143,11 +149,11 @@ def add_scene(
             type_name, cls = _INPUTS.get(message.topic, ("", None))
             if cls is None or message.schema_name != type_name:
                 continue
-            tips += message.topic == "/tip_poses"
+            tips += message.topic == absolute(TIP_POSES_TOPIC)
             scene = builder.add(deserialize_message(message.data, cls))
             if scene is not None:
                 writer.write(
-                    SCENE_TOPIC,
+                    absolute(SCENE_TOPIC),
                     serialize_message(scene),
                     message.log_time_ns,
                     ns_from_stamp(scene.markers[0].header.stamp),

@@ -57,11 +57,21 @@ from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, String
 
+from probe_common.ros.interfaces import (
+    CANCEL_TOPIC,
+    CLOCK_TOPIC,
+    DISTURBANCES_TOPIC,
+    EXECUTE_TOPIC,
+    EXECUTION_STATUS_TOPIC,
+    JOINT_STATES_TOPIC,
+    OBJECT_POSE_TOPIC,
+    TIP_POSES_TOPIC,
+    TOPIC_QOS,
+)
 from probe_common.ros.node_runner import spin_node
 from probe_common.rotations import probe_quaternion_from_axis
 from probe_common.stamps import sec_nanosec_from_ns
@@ -85,17 +95,6 @@ from probe_driver_sim.driver import (
     PreparedPlan,
     SimulatedDriver,
     restart_message,
-)
-
-QOS_DEPTH = 10
-
-#: QoS of ``/clock``: reliable (so recorders match it; rclpy's best-effort clock
-#: subscriptions match it too), keep-last 10, volatile.
-CLOCK_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=10,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
 )
 
 
@@ -217,16 +216,16 @@ class DriverSimNode(Node):
         self._probe_orientations = [probe_quaternion_from_axis(s.axis_world) for s in stages]
         self._frame = self.settings.frame_id
 
-        self._tip_pub = self.create_publisher(PoseArray, "tip_poses", QOS_DEPTH)
-        self._joint_pub = self.create_publisher(JointState, "joint_states", QOS_DEPTH)
-        self._object_pub = self.create_publisher(PoseStamped, "object_pose", QOS_DEPTH)
-        self._status_pub = self.create_publisher(ExecutionStatus, "execution_status", QOS_DEPTH)
+        self._tip_pub = self.create_publisher(PoseArray, TIP_POSES_TOPIC, TOPIC_QOS)
+        self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, TOPIC_QOS)
+        self._object_pub = self.create_publisher(PoseStamped, OBJECT_POSE_TOPIC, TOPIC_QOS)
+        self._status_pub = self.create_publisher(ExecutionStatus, EXECUTION_STATUS_TOPIC, TOPIC_QOS)
         # Only a disturbed driver has disturbances to tell (ideal: no such topic at all).
         self._disturbance_pub = (
-            self.create_publisher(String, "disturbances", QOS_DEPTH) if disturbances else None
+            self.create_publisher(String, DISTURBANCES_TOPIC, TOPIC_QOS) if disturbances else None
         )
         self._clock_pub = (
-            self.create_publisher(Clock, "/clock", CLOCK_QOS) if self._sim_clock else None
+            self.create_publisher(Clock, CLOCK_TOPIC, TOPIC_QOS) if self._sim_clock else None
         )
         # Plans are read and checked in a child process (acceptance.py: in this process the
         # work would hold the GIL against the control thread); the checker thread waits for
@@ -243,8 +242,10 @@ class DriverSimNode(Node):
         self._checking: tuple[str, Future] | None = None  # (plan id, future)
         self._check_lock = threading.Lock()
         # Raw: a plan's size is checked before rclpy spends seconds deserialising a huge one.
-        self.create_subscription(ManipulationPlan, "execute", self._on_execute, QOS_DEPTH, raw=True)
-        self.create_subscription(Empty, "cancel", self._on_cancel, QOS_DEPTH)
+        self.create_subscription(
+            ManipulationPlan, EXECUTE_TOPIC, self._on_execute, TOPIC_QOS, raw=True
+        )
+        self.create_subscription(Empty, CANCEL_TOPIC, self._on_cancel, TOPIC_QOS)
         self._origin_ns = self._sim_clock.origin_ns if self._sim_clock else self._now_ns()
         self._timer = self.create_timer(self.settings.control_period, self._on_tick)
         # Everything loaded so far (rclpy, numpy, scipy...) lives as long as the process: out

@@ -21,14 +21,13 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from probe_common.ros.geometry_conversions import pose_from_msg
+from probe_common.ros.interfaces import OBJECT_POSE_MEASURED_TOPIC, OBJECT_POSE_TOPIC, TOPIC_QOS
 from probe_common.ros.node_runner import spin_node
 from probe_common.stamps import ns_from_stamp
 from probe_driver.errors import DriverConfigError
 from probe_driver_sim.conversions import measured_msg_from_measurement
 from probe_driver_sim.disturbances import load_profile
 from probe_driver_sim.vision import DelayLine, VisionModel
-
-QOS_DEPTH = 10
 
 
 class VisionSimNode(Node):
@@ -54,9 +53,9 @@ class VisionSimNode(Node):
         self._headers: dict[int, object] = {}
         self._last_stamp = -1
         self._pub = self.create_publisher(
-            PoseWithCovarianceStamped, "object_pose_measured", QOS_DEPTH
+            PoseWithCovarianceStamped, OBJECT_POSE_MEASURED_TOPIC, TOPIC_QOS
         )
-        self.create_subscription(PoseStamped, "object_pose", self._on_truth, QOS_DEPTH)
+        self.create_subscription(PoseStamped, OBJECT_POSE_TOPIC, self._on_truth, TOPIC_QOS)
         self.create_timer(1.0 / self.profile.vision_rate_hz, self._on_timer)
         self.get_logger().info(
             f"ready: profile {self.profile.name!r}, {self.profile.vision_rate_hz:g} Hz, "

@@ -36,6 +36,16 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Empty
 
+from probe_common.ros.interfaces import (
+    CANCEL_TOPIC,
+    EXECUTE_TOPIC,
+    EXECUTION_STATUS_TOPIC,
+    FOLLOWER_QOS,
+    OBJECT_POSE_MEASURED_TOPIC,
+    PLAN_SERVICE,
+    REORIENT_ACTION,
+    TOPIC_QOS,
+)
 from probe_common.ros.node_runner import spin_node
 from probe_driver.conversions import driver_plan_from_msg
 from probe_driver.errors import PlanRejectedError
@@ -59,7 +69,6 @@ from probe_executive.core import (
 )
 from probe_executive.errors import ExecutiveConfigError
 
-QOS_DEPTH = 50
 #: Resend period of the handshake request to /plan [s].
 HANDSHAKE_PERIOD = 2.0
 
@@ -87,17 +96,19 @@ class ExecutiveNode(Node):
         except ValueError as exc:
             raise ExecutiveConfigError(str(exc)) from exc
         self.plan_timeout = float(param("plan_timeout", 120.0, "give up on a /plan call [s]"))
-        self._plan_client = self.create_client(PlanSrv, "plan")
-        self._execute_pub = self.create_publisher(ManipulationPlan, "execute", 10)
-        self._cancel_pub = self.create_publisher(Empty, "cancel", 10)
-        self.create_subscription(ExecutionStatus, "execution_status", self._on_status, QOS_DEPTH)
+        self._plan_client = self.create_client(PlanSrv, PLAN_SERVICE)
+        self._execute_pub = self.create_publisher(ManipulationPlan, EXECUTE_TOPIC, TOPIC_QOS)
+        self._cancel_pub = self.create_publisher(Empty, CANCEL_TOPIC, TOPIC_QOS)
         self.create_subscription(
-            PoseWithCovarianceStamped, "object_pose_measured", self._on_measured, QOS_DEPTH
+            ExecutionStatus, EXECUTION_STATUS_TOPIC, self._on_status, FOLLOWER_QOS
+        )
+        self.create_subscription(
+            PoseWithCovarianceStamped, OBJECT_POSE_MEASURED_TOPIC, self._on_measured, FOLLOWER_QOS
         )
         self._server = ActionServer(
             self,
             Reorient,
-            "reorient",
+            REORIENT_ACTION,
             execute_callback=self._execute,
             goal_callback=self._on_goal,
             cancel_callback=self._on_cancel,

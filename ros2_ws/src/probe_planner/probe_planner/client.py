@@ -39,6 +39,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.interfaces import PLAN_SERVICE, absolute
 from probe_planner.cli.args import ArgumentParser, add_mesh_arguments, add_query_arguments
 from probe_planner.conversions import (
     UM_PER_M,
@@ -83,7 +84,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=300.0,
         help="how long to wait for the answer [s] (a first request may build a graph)",
     )
-    p.add_argument("--service", default="/plan", help="service name (default /plan)")
+    p.add_argument(
+        "--service",
+        default=absolute(PLAN_SERVICE),
+        help=f"service name (default {absolute(PLAN_SERVICE)})",
+    )
     p.add_argument("--output", type=Path, default=None, help="write the probe-plan/1 JSON here")
     return p
 

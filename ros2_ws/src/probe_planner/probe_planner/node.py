@@ -41,10 +41,10 @@ from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
 from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
+from probe_common.ros.interfaces import EXECUTE_TOPIC, PLAN_SERVICE, TOPIC_QOS
 from probe_common.ros.node_runner import spin_node
 from probe_planner.conversions import (
     PlanOverrides,
@@ -59,17 +59,6 @@ from probe_planner.core.objects import is_bundled
 from probe_planner.core.planner import Planner
 from probe_planner.planner_pool import GraphSource, PlannerPool, log_name, params_label
 from probe_planner.settings import PARAMETERS, PlannerSettings
-
-#: Queue depth of the ``/execute`` publisher.
-EXECUTE_DEPTH = 10
-
-#: QoS of ``/execute``: reliable, keep-last 10, volatile (see the module docstring).
-EXECUTE_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST,
-    depth=EXECUTE_DEPTH,
-    reliability=ReliabilityPolicy.RELIABLE,
-    durability=DurabilityPolicy.VOLATILE,
-)
 
 #: ``GraphStats.source`` of each :class:`~probe_planner.planner_pool.GraphSource`.
 _SOURCE_CODES = {
@@ -107,12 +96,12 @@ class PlannerNode(Node):
         )
         self._pool = PlannerPool(self.settings, self.probes, log=self.get_logger().info)
         self._plan_group = MutuallyExclusiveCallbackGroup()
-        self._execute_pub = self.create_publisher(ManipulationPlan, "execute", EXECUTE_QOS)
+        self._execute_pub = self.create_publisher(ManipulationPlan, EXECUTE_TOPIC, TOPIC_QOS)
         for name in self.settings.preload:
             self.get_logger().info(f"preloading {name!r} ({params_label(self.settings.params)})")
             self.planner_for(name, PlanOverrides())
         self._service = self.create_service(
-            PlanSrv, "plan", self._on_plan, callback_group=self._plan_group
+            PlanSrv, PLAN_SERVICE, self._on_plan, callback_group=self._plan_group
         )
         where = self.settings.objects_dir or "bundled objects only"
         service = self.resolve_service_name(self._service.srv_name)

@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.interfaces import PLAN_SERVICE, absolute
 from probe_tools.processes import DDS_VARIABLES, ProcessGroup, child_env, node_args
 
 __all__ = [
@@ -182,7 +183,7 @@ def run_planner_load(
     generations: int = 0,
     sampling: str = "",
     cache_dir: Path | None = None,
-    service: str = "/plan",
+    service: str = absolute(PLAN_SERVICE),
     spawn: bool = True,
     timeout_s: float = 60.0,
     workdir: Path | None = None,
@@ -833,7 +834,7 @@ def _build_parser() -> argparse.ArgumentParser:
     p.add_argument("--generations", type=int, default=0, help="0 = the node's default_generations")
     p.add_argument("--sampling", default="", choices=["", "octa", "ico"])
     p.add_argument("--cache-dir", type=Path, help="graph cache of the started planner")
-    p.add_argument("--service", default="/plan")
+    p.add_argument("--service", default=absolute(PLAN_SERVICE))
     p.add_argument(
         "--external", action="store_true", help="use a running planner instead of starting one"
     )

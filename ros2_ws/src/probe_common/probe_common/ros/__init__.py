@@ -2,5 +2,6 @@
 
 May import rclpy and ``geometry_msgs`` (nothing else of ROS). :mod:`.node_runner` (the
 Jazzy ``main()`` of every console script), :mod:`.dds` (localhost discovery unless
-configured) and :mod:`.geometry_conversions` (``geometry_msgs`` ↔ µm / µN leaves).
+configured), :mod:`.geometry_conversions` (``geometry_msgs`` ↔ µm / µN leaves) and
+:mod:`.interfaces` (the cell's topic, service and action names and their QoS).
 """
