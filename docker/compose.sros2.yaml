@@ -21,6 +21,22 @@ services:
       - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/public:/keystore/public:ro
       - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/enclaves/governance.p7s:/keystore/enclaves/governance.p7s:ro
       - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/enclaves/probe_driver_sim:/keystore/enclaves/probe_driver_sim:ro
+  vision:
+    environment:
+      <<: *sros2-env
+      ROS_SECURITY_ENCLAVE_OVERRIDE: /probe_vision_sim
+    volumes:
+      - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/public:/keystore/public:ro
+      - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/enclaves/governance.p7s:/keystore/enclaves/governance.p7s:ro
+      - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/enclaves/probe_vision_sim:/keystore/enclaves/probe_vision_sim:ro
+  executive:
+    environment:
+      <<: *sros2-env
+      ROS_SECURITY_ENCLAVE_OVERRIDE: /probe_executive
+    volumes:
+      - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/public:/keystore/public:ro
+      - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/enclaves/governance.p7s:/keystore/enclaves/governance.p7s:ro
+      - ${PROBE_KEYSTORE:?set PROBE_KEYSTORE}/enclaves/probe_executive:/keystore/enclaves/probe_executive:ro
   scene:
     environment:
       <<: *sros2-env

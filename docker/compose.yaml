@@ -1,8 +1,10 @@
-# The cell as four containers: planner, simulated driver, scene publisher, recorder.
+# The cell as six containers: planner, simulated driver, camera, executive (the closed
+# loop's /reorient action), scene publisher, recorder.
 #
 #   docker compose -f docker/compose.yaml up --build     # from the repository root
 #   docker compose -f docker/compose.yaml exec planner probe-entrypoint \
 #       probe-plan-client --object bracket --goal 0,0,0.7071068,0.7071068 --execute
+#   (or a /reorient goal from a ROS client on the `cell` network, docs/executive.md)
 #
 # Not built or run by CI (no Docker engine there): see docker/README.md.
 #
@@ -44,6 +46,17 @@ services:
   driver:
     <<: *cell
     command: ["ros2", "run", "probe_driver_sim", "probe-driver-sim"]
+
+  # The simulated camera: /object_pose_measured from the driver's /object_pose.
+  vision:
+    <<: *cell
+    command: ["ros2", "run", "probe_driver_sim", "probe-vision-sim"]
+
+  # The closed loop: serves /reorient, plans through /plan, executes through /execute.
+  executive:
+    <<: *cell
+    command: ["ros2", "run", "probe_executive", "probe-executive"]
+    depends_on: [planner, driver, vision]
 
   # /scene markers (object, probe cones, caption) for Foxglove or RViz, also recorded.
   scene:

@@ -56,6 +56,65 @@
         </profile>
       </profiles>
     </enclave>
+    <enclave path="/probe_executive">
+      <profiles>
+        <profile ns="/" node="probe_executive">
+          <actions execute="ALLOW">
+            <action>reorient</action>
+          </actions>
+          <services request="ALLOW">
+            <service>plan</service>
+          </services>
+          <topics publish="ALLOW">
+            <topic>execute</topic>
+            <topic>cancel</topic>
+            <topic>executive_events</topic>
+            <topic>rosout</topic>
+            <topic>parameter_events</topic>
+          </topics>
+          <topics subscribe="ALLOW">
+            <topic>execution_status</topic>
+            <topic>object_pose_measured</topic>
+            <topic>clock</topic>
+            <topic>parameter_events</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/get_type_description</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+          </services>
+        </profile>
+      </profiles>
+    </enclave>
+    <enclave path="/probe_vision_sim">
+      <profiles>
+        <profile ns="/" node="probe_vision_sim">
+          <topics subscribe="ALLOW">
+            <topic>object_pose</topic>
+            <topic>clock</topic>
+            <topic>parameter_events</topic>
+          </topics>
+          <topics publish="ALLOW">
+            <topic>object_pose_measured</topic>
+            <topic>rosout</topic>
+            <topic>parameter_events</topic>
+          </topics>
+          <services reply="ALLOW">
+            <service>~/describe_parameters</service>
+            <service>~/get_parameter_types</service>
+            <service>~/get_parameters</service>
+            <service>~/get_type_description</service>
+            <service>~/list_parameters</service>
+            <service>~/set_parameters</service>
+            <service>~/set_parameters_atomically</service>
+          </services>
+        </profile>
+      </profiles>
+    </enclave>
     <enclave path="/probe_recorder">
       <profiles>
         <profile ns="/" node="probe_recorder">
@@ -69,6 +128,7 @@
             <topic>clock</topic>
             <topic>object_pose_measured</topic>
             <topic>disturbances</topic>
+            <topic>executive_events</topic>
             <topic>parameter_events</topic>
           </topics>
           <topics publish="ALLOW">
@@ -121,6 +181,9 @@
           <services request="ALLOW">
             <service>plan</service>
           </services>
+          <actions call="ALLOW">
+            <action>reorient</action>
+          </actions>
           <topics publish="ALLOW">
             <topic>cancel</topic>
             <topic>rosout</topic>
@@ -134,6 +197,9 @@
             <topic>tip_poses</topic>
             <topic>joint_states</topic>
             <topic>object_pose</topic>
+            <topic>object_pose_measured</topic>
+            <topic>disturbances</topic>
+            <topic>executive_events</topic>
             <topic>scene</topic>
             <topic>parameter_events</topic>
           </topics>

@@ -13,10 +13,9 @@ motion stops and the goal ends CANCELED.
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
-from conftest import CAM_GOAL, require_module
+from conftest import CAM_GOAL, action_handshake, require_module
 from scipy.spatial.transform import Rotation
 
 interfaces = require_module("probe_common.ros.interfaces")
@@ -85,7 +84,7 @@ def test_a_slip_mid_plan_is_detected_replanned_and_the_goal_reached(
         goal_orientation=Quaternion(x=CAM_GOAL[0], y=CAM_GOAL[1], z=CAM_GOAL[2], w=CAM_GOAL[3]),
         tolerance=TOLERANCE,
     )
-    _action_handshake(client, ros_context)
+    action_handshake(client, ros_context)
     feedback: list = []
     sent = client.send_goal_async(goal, feedback_callback=lambda m: feedback.append(m.feedback))
     ros_context.wait_for(sent.done, 30, "the goal accepted")
@@ -139,39 +138,3 @@ def test_a_slip_mid_plan_is_detected_replanned_and_the_goal_reached(
         "the driver's CANCELLED status",
     )
     assert not any(s.state == ExecutionStatus.STATE_REJECTED for s in statuses), logs()
-
-
-def _action_handshake(client, ros_context) -> None:
-    """Match the action's goal and result services both ways before the real goal.
-
-    A goal request sent just after discovery can lose its response (rmw: "failed to send
-    response (timeout)"); resending the real goal could then run it twice. So a goal the
-    executive ends at once (a zero goal quaternion: accepted, then aborted with its
-    reason, no motion) is resent until one is answered, and its result awaited. The
-    server takes goal requests in order, so any handshake goal sent earlier (its answer
-    lost) has already ended by then.
-    """
-    from geometry_msgs.msg import Quaternion
-    from probe_msgs.action import Reorient
-
-    bad = Reorient.Goal(
-        object_name="cam",
-        start_orientation=Quaternion(w=1.0),
-        goal_orientation=Quaternion(w=0.0),
-        tolerance=TOLERANCE,
-    )
-    sends: list = []
-    for _ in range(15):
-        sends.append(client.send_goal_async(bad))
-        deadline = time.monotonic() + 2.0
-        while not any(s.done() for s in sends) and time.monotonic() < deadline:
-            ros_context.executor.spin_once(timeout_sec=0.05)
-        if any(s.done() for s in sends):
-            break
-    answered = [s.result() for s in sends if s.done()]
-    assert answered, "the /reorient action never answered a goal request"
-    for handle in answered:
-        if handle.accepted:
-            result = handle.get_result_async()
-            ros_context.wait_for(result.done, 30, "the handshake goal's result")
-            assert not result.result().result.success

@@ -115,6 +115,10 @@ def test_no_gap_while_plans_are_checked(
             f"time_scale:={time_scale}",
             "-p",
             f"control_rate:={RATE}",
+            # Statuses at every tick while idle too (the heartbeat is 1 Hz by default): the
+            # status topic then shows a stall of the control loop as the others do.
+            "-p",
+            f"idle_status_rate:={float(RATE)}",
         ]
     )
     node = ros_context.create_node("stall_test")

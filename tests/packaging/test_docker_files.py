@@ -34,7 +34,7 @@ DOCKERIGNORE = REPO_ROOT / ".dockerignore"
 WS_SRC = REPO_ROOT / "ros2_ws" / "src"
 SECURITY_MD = REPO_ROOT / "docs" / "security.md"
 
-CELL_SERVICES = ("planner", "driver", "recorder")
+CELL_SERVICES = ("planner", "driver", "vision", "executive", "recorder")
 
 #: requirements.txt entries the image does not pip-install, and why.
 NOT_IN_IMAGE = {
@@ -690,17 +690,21 @@ def test_security_policy_matches_the_nodes():
         "/probe_driver_sim",
         "/probe_recorder",
         "/probe_scene",
+        "/probe_executive",
+        "/probe_vision_sim",
         "/probe_operator",
     }
 
-    # Only the planner may publish /execute.
+    # Only the planner and the executive may publish /execute (docs/security.md, the rule).
     publishers = [p for p, e in enclaves.items() if "execute" in _allowed(e, "topic", "publish")]
-    assert publishers == ["/probe_planner"]
+    assert sorted(publishers) == ["/probe_executive", "/probe_planner"]
 
     planner_py = WS_SRC / "probe_planner" / "probe_planner" / "node.py"
     driver_py = WS_SRC / "probe_driver_sim" / "probe_driver_sim" / "node.py"
     recorder_py = WS_SRC / "probe_cell" / "probe_cell" / "recorder.py"
     scene_py = WS_SRC / "probe_cell" / "probe_cell" / "scene_node.py"
+    executive_py = WS_SRC / "probe_executive" / "probe_executive" / "node.py"
+    vision_py = WS_SRC / "probe_driver_sim" / "probe_driver_sim" / "vision_node.py"
 
     # Profile node names are the nodes' real names.
     def node_names(path: Path) -> set[str]:
@@ -718,6 +722,8 @@ def test_security_policy_matches_the_nodes():
         ("/probe_driver_sim", driver_py),
         ("/probe_recorder", recorder_py),
         ("/probe_scene", scene_py),
+        ("/probe_executive", executive_py),
+        ("/probe_vision_sim", vision_py),
     ):
         profiles = {p.get("node") for p in enclaves[enclave].iter("profile")}
         assert profiles <= node_names(path), f"{enclave}: {profiles} vs {node_names(path)}"
@@ -754,6 +760,18 @@ def test_security_policy_matches_the_nodes():
         p for p, e in enclaves.items() if "scene" in _allowed(e, "topic", "publish")
     ]
     assert scene_publishers == ["/probe_scene"]
+    # The executive serves /reorient, calls /plan, and its topics are allowed; the camera too.
+    executive, vision = enclaves["/probe_executive"], enclaves["/probe_vision_sim"]
+    for path, enclave in ((executive_py, executive), (vision_py, vision)):
+        assert _string_calls(path, "create_publisher", 1) <= _allowed(enclave, "topic", "publish")
+        assert _string_calls(path, "create_subscription", 1) <= _allowed(
+            enclave, "topic", "subscribe"
+        )
+    assert _string_calls(executive_py, "create_client", 1) <= _allowed(
+        executive, "service", "request"
+    )
+    assert "reorient" in _allowed(executive, "action", "execute")
+    assert "reorient" in _allowed(enclaves["/probe_operator"], "action", "call")
     # The recorder only listens.
     assert _allowed(recorder, "topic", "publish") <= {"rosout", "parameter_events"}
     # The operator calls /plan and may cancel; the planner serves /plan.

@@ -252,7 +252,7 @@ def test_the_simulated_driver_accepts_the_plan(cell):
     plan = _assert_valid_plan(cell, cell.call(plan_request(cell.goal)))
     stages = load_stages()
     settings = load_driver_settings()
-    state = DriverState(home_tips_world(stages, settings.home_center, settings.home_distance))
+    state = DriverState(home_tips_world(stages, settings.home_center_um, settings.home_distance_um))
     assert plan_problems(driver_plan_from_msg(plan), stages, state) == []
 
 

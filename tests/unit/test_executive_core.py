@@ -9,23 +9,27 @@ executive recovers from a slip injected mid-rotation, where the open loop misses
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from conftest import CAM_GOAL
 from scipy.spatial.transform import Rotation
 
+from probe_common.execution import ExecutionState
 from probe_common.steps import StepKind
 from probe_driver_sim.disturbances import DisturbanceProfile, load_profile
 from probe_executive.core import (
     CANCELLED,
     EXECUTING,
     REJECTED,
+    SUCCEEDED,
     Cancel,
     Execute,
     Executive,
     ExecutiveSettings,
     Finish,
+    Held,
     Outcome,
     ReorientGoal,
     RequestPlan,
@@ -82,9 +86,106 @@ def test_cancelling_the_goal_cancels_the_motion(cam_driver_plan):
     assert finish.result.outcome == Outcome.CANCELLED
 
 
+def _running(plan, settings: ExecutiveSettings, t: float = 0.0) -> Executive:
+    """An executive whose plan has started its first step at time ``t`` [s]."""
+    exe = Executive(GOAL, settings)
+    exe.on_time(t)
+    exe.start()
+    assert exe.on_plan(plan) == [Execute(plan.plan_id)]
+    exe.on_time(t)
+    assert exe.on_status(Status(EXECUTING, plan.plan_id, 0, 7, 0.1, 0.1, "step 1", 10)) == []
+    return exe
+
+
+def test_without_measurements_the_plan_is_stopped_and_the_goal_fails_naming_the_topic(
+    cam_driver_plan,
+):
+    plan = cam_driver_plan
+    exe = _running(plan, ExecutiveSettings(measurement_timeout=2.0))
+    assert exe.on_time(1.9) == []  # within the timeout, statuses keep coming
+    exe.on_status(Status(EXECUTING, plan.plan_id, 0, 7, 0.5, 0.1, "step 1", 20))
+    assert exe.on_time(2.1) == [Cancel()]
+    assert "no measurement on /object_pose_measured for 2.1 s" in exe.feedback.message
+    (finish,) = exe.on_status(Status(CANCELLED, plan.plan_id, 0, 7, 0.5, 0.1, "cancelled", 30))
+    assert finish.result.outcome == Outcome.FAILED
+    assert finish.result.reason.startswith("no measurement on /object_pose_measured for 2.1 s")
+    assert exe.held_after == Held("cam", tuple(plan.steps[0].grasp_before))
+    # measurements reset the clock: the same wait with one measurement in between is fine
+    exe = _running(plan, ExecutiveSettings(measurement_timeout=2.0))
+    exe.on_time(1.5)
+    exe.on_measurement(5, (0, 0, 0), plan.start_orientation)
+    exe.on_status(Status(EXECUTING, plan.plan_id, 0, 7, 0.5, 0.1, "step 1", 20))
+    assert exe.on_time(3.0) == []
+
+
+def test_open_loop_runs_the_plan_to_its_end_and_says_so(cam_driver_plan):
+    plan = cam_driver_plan
+    exe = _running(plan, ExecutiveSettings(measurement_timeout=1.0, open_loop=True))
+    exe.on_status(Status(EXECUTING, plan.plan_id, 3, 7, 0.5, 0.5, "step 4", 20))
+    assert exe.on_time(1.5) == []
+    assert exe.feedback.message.startswith("open loop: no measurement")
+    exe.on_time(1.6)
+    (finish,) = exe.on_status(Status(SUCCEEDED, plan.plan_id, 6, 7, 1.0, 1.0, "done", 40))
+    assert finish.result.outcome == Outcome.SUCCEEDED
+    assert "open loop" in finish.result.reason and "not verified" in finish.result.reason
+    assert math.isnan(finish.result.final_error)
+    # the next goal starts where the plan ended, with its grasp
+    assert exe.pose_after[1] == tuple(plan.goal_orientation)
+    assert exe.held_after == Held("cam", tuple(plan.steps[-1].grasp_after))
+
+
+def test_a_silent_or_restarted_driver_ends_the_goal_and_nothing_is_held(cam_driver_plan):
+    plan = cam_driver_plan
+    exe = _running(plan, ExecutiveSettings(status_timeout=3.0, measurement_timeout=60.0))
+    (finish,) = exe.on_time(3.5)
+    assert finish.result.outcome == Outcome.FAILED
+    assert f"no status of plan {plan.plan_id!r} on /execution_status" in finish.result.reason
+    assert exe.held_after is None
+    exe = _running(plan, ExecutiveSettings())
+    restarted = Status(int(ExecutionState.IDLE), "", -1, 0, 0, 0, "restarted: idle, no plan", 9)
+    (finish,) = exe.on_status(restarted)
+    assert finish.result.reason == "the driver restarted during the plan: restarted: idle, no plan"
+    assert exe.held_after is None
+
+
+def test_an_unanswered_plan_request_times_out():
+    exe = Executive(GOAL, ExecutiveSettings(plan_timeout=5.0))
+    exe.on_time(100.0)
+    exe.start()
+    assert exe.on_time(104.0) == []
+    (finish,) = exe.on_time(105.5)
+    assert finish.result.reason == "no plan from the start: /plan did not answer in 5 s"
+
+
+def test_a_goal_already_reached_succeeds_with_no_motion(cam_driver_plan):
+    at_goal = replace(cam_driver_plan, steps=(), start_orientation=cam_driver_plan.goal_orientation)
+    exe = Executive(GOAL, ExecutiveSettings())
+    exe.start()
+    (finish,) = exe.on_plan(at_goal)
+    assert finish.result.outcome == Outcome.SUCCEEDED and finish.result.reason == ""
+    assert finish.result.final_error < 1e-9
+    assert exe.feedback.message == "already at the goal: nothing to execute"
+
+
+def test_the_grasp_in_hand_survives_a_goal_for_another_object(cam_driver_plan):
+    held = Held("cam", (0, 23, 31, 35))
+    other = Executive(ReorientGoal("nosuchpart", (0, 0, 0, 1), CAM_GOAL), ExecutiveSettings(), held)
+    (request,) = other.start()
+    assert request.start_grasp is None
+    other.on_plan(None, "UNKNOWN_OBJECT: unknown object 'nosuchpart'")
+    assert other.held_after == held  # nothing was sent to the driver
+    again = Executive(GOAL, ExecutiveSettings(), held, measured=((0, 0, 0), CAM_GOAL))
+    (request,) = again.start()
+    assert request.start_grasp == held.grasp
+
+
 def test_settings_are_checked():
     with pytest.raises(ValueError, match="tolerance must be > 0"):
         ExecutiveSettings(tolerance=0.0)
+    with pytest.raises(ValueError, match="measurement_timeout must be > 0 s"):
+        ExecutiveSettings(measurement_timeout=0.0)
+    with pytest.raises(ValueError, match="open_loop must be true or false"):
+        ExecutiveSettings(open_loop=1)
     with pytest.raises(ValueError, match="goal_orientation is the zero quaternion"):
         ReorientGoal("cam", (0, 0, 0, 1), (0, 0, 0, 0))
     with pytest.raises(ValueError, match="goal_orientation must be a unit quaternion"):

@@ -15,7 +15,6 @@
        (tests/unit/test_package_manifests.py); the recorder imports the message packages
        of the cell's topics by type name (sensor_msgs, rosgraph_msgs). -->
   <exec_depend>rclpy</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>probe_common</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

@@ -455,7 +455,7 @@ def main(argv: list[str] | None = None) -> int:
                     context=context,
                     parameter_overrides=[
                         *sim,
-                        Parameter("tolerance_deg", value=float(args.tolerance_deg)),
+                        Parameter("tolerance_rad", value=math.radians(args.tolerance_deg)),
                     ],
                 )
             )

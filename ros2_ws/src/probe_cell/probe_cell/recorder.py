@@ -66,6 +66,7 @@ from probe_common.ros.interfaces import (
     DISTURBANCES_TOPIC,
     EXECUTE_TOPIC,
     EXECUTION_STATUS_TOPIC,
+    EXECUTIVE_EVENTS_TOPIC,
     JOINT_STATES_TOPIC,
     OBJECT_POSE_MEASURED_TOPIC,
     OBJECT_POSE_TOPIC,
@@ -97,11 +98,13 @@ CELL_TOPICS: dict[str, str] = {
 }
 
 #: What the closed loop adds (``probe-cell --profile/--closed-loop`` and ``probe-recorder``
-#: by default record these too): the camera's measured pose and the driver's disturbances
-#: (JSON, docs/driver.md "Disturbance profiles").
+#: by default record these too): the camera's measured pose, the driver's disturbances
+#: (JSON, docs/driver.md "Disturbance profiles") and the executive's events (JSON: goals,
+#: replans, each goal's outcome and reason; docs/executive.md).
 LIVE_TOPICS: dict[str, str] = {
     absolute(OBJECT_POSE_MEASURED_TOPIC): "geometry_msgs/msg/PoseWithCovarianceStamped",
     absolute(DISTURBANCES_TOPIC): "std_msgs/msg/String",
+    absolute(EXECUTIVE_EVENTS_TOPIC): "std_msgs/msg/String",
 }
 
 PLAN_TYPE = "probe_msgs/msg/ManipulationPlan"

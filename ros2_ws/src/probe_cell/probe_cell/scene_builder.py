@@ -80,7 +80,7 @@ class SceneSettings:
 
     rate: float = 10.0
     scale: float = 1.0
-    cone_length: float = 0.0
+    cone_length_um: float = 0.0
     cone_segments: int = 16
     objects_dir: str | None = None
     max_mesh_bytes: int = DEFAULT_MAX_BYTES
@@ -91,8 +91,8 @@ class SceneSettings:
             raise ValueError(f"rate must be positive, got {self.rate!r}")
         if not (math.isfinite(self.scale) and self.scale > 0):
             raise ValueError(f"scale must be positive, got {self.scale!r}")
-        if not (math.isfinite(self.cone_length) and self.cone_length >= 0):
-            raise ValueError(f"cone_length must be >= 0, got {self.cone_length!r}")
+        if not (math.isfinite(self.cone_length_um) and self.cone_length_um >= 0):
+            raise ValueError(f"cone_length_um must be >= 0, got {self.cone_length_um!r}")
         if self.cone_segments < 3:
             raise ValueError(f"cone_segments must be >= 3, got {self.cone_segments!r}")
 
@@ -167,7 +167,7 @@ class SceneBuilder:
                 plan,
                 self._geometry(object_name, plan),
                 plan_id=plan_id,
-                cone_length_um=self.settings.cone_length or None,
+                cone_length_um=self.settings.cone_length_um or None,
             )
         except (ValueError, KeyError, TypeError) as exc:
             # The driver judges plans; the scene only declines to draw what it cannot read.

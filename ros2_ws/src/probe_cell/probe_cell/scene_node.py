@@ -37,7 +37,6 @@ import time
 
 from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from visualization_msgs.msg import MarkerArray
 
@@ -52,6 +51,7 @@ from probe_common.ros.interfaces import (
     TOPIC_QOS,
 )
 from probe_common.ros.node_runner import spin_node, split_ros_args
+from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_common.stamps import ns_from_stamp
 
 __all__ = ["SceneNode", "main"]
@@ -60,7 +60,7 @@ __all__ = ["SceneNode", "main"]
 _DESCRIPTIONS = {
     "rate": "most scenes per second, by the tip poses' stamps [Hz]",
     "scale": "magnification of the drawn scene (1 = true size in metres)",
-    "cone_length": "drawn cone height [µm] (0 = the probes' modelled length)",
+    "cone_length_um": "drawn cone height [µm] (0 = the probes' modelled length)",
     "cone_segments": "facets around each cone",
     "objects_dir": "directory of user mesh files ('' = bundled objects only)",
     "max_mesh_bytes": "largest accepted mesh file [bytes]",
@@ -86,14 +86,16 @@ class SceneNode(Node):
     def __init__(self, node_name: str = "probe_scene", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
         defaults = SceneSettings()
-        values = {
-            name: self.declare_parameter(
-                name,
-                "" if getattr(defaults, name) is None else getattr(defaults, name),
-                ParameterDescriptor(description=text),
-            ).value
-            for name, text in _DESCRIPTIONS.items()
-        }
+        # Read at start-up (the builder is made from them): read-only.
+        values = declare_parameters(
+            self,
+            [
+                ParameterSpec(
+                    name, "" if getattr(defaults, name) is None else getattr(defaults, name), text
+                )
+                for name, text in _DESCRIPTIONS.items()
+            ],
+        )
         values["objects_dir"] = values["objects_dir"] or None  # ROS has no None: '' means none
         self.settings = SceneSettings(**values)
         # Throttled: a publisher of malformed tip poses would otherwise log at its rate.

@@ -195,7 +195,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument(
         "--cone-length",
         type=float,
-        default=defaults.cone_length,
+        default=defaults.cone_length_um,
         help="drawn cone height [µm] (0: modelled)",
     )
     parser.add_argument("--objects-dir", help="directory of user meshes (default: bundled)")
@@ -204,7 +204,7 @@ def main(argv: list[str]) -> int:
         settings = SceneSettings(
             rate=parsed.rate,
             scale=parsed.scale,
-            cone_length=parsed.cone_length,
+            cone_length_um=parsed.cone_length,
             objects_dir=parsed.objects_dir,
         )
     except ValueError as exc:

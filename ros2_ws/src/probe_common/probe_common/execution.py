@@ -9,7 +9,17 @@ from __future__ import annotations
 
 import enum
 
-__all__ = ["EXECUTION_STATE_NAMES", "ExecutionPhase", "ExecutionState", "execution_state_name"]
+__all__ = [
+    "EXECUTION_STATE_NAMES",
+    "PART_LOST",
+    "ExecutionPhase",
+    "ExecutionState",
+    "execution_state_name",
+]
+
+#: How a FAILED status says the part was dropped (``probe 3 slipped at step 4, part lost``):
+#: the driver holds nothing, the part lies where it fell (docs/driver.md).
+PART_LOST = "part lost"
 
 
 class ExecutionState(enum.IntEnum):

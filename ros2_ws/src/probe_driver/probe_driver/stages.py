@@ -52,9 +52,9 @@ def home_tips_world(stages, center_world, distance: float) -> np.ndarray:
         Home tips, world frame [µm].
     """
     stages = check_stages(stages)
-    center = checked_array(center_world, (3,), "home_center", error=DriverConfigError)
+    center = checked_array(center_world, (3,), "home_center_um", error=DriverConfigError)
     if not (math.isfinite(distance) and distance > 0 and np.all(np.isfinite(center))):
-        raise DriverConfigError(f"home_distance must be finite and > 0, got {distance!r}")
+        raise DriverConfigError(f"home_distance_um must be finite and > 0, got {distance!r}")
     tips = center + distance * np.array([s.axis_world for s in stages])
     for s, tip in zip(stages, tips, strict=True):
         if np.any(tip < s.stage_min) or np.any(tip > s.stage_max):

@@ -39,10 +39,13 @@ class DriverSettings:
         Probe layout YAML (``probes.yaml`` form); ``""`` = the cell's default layout.
     frame_id : str
         World frame of every published header.
-    home_center : tuple of 3 float
+    home_center_um : tuple of 3 float
         Where objects are expected, world [µm]; home tips are set back from it.
-    home_distance : float
-        Stand-off of each probe's home tip from ``home_center`` along its axis [µm].
+    home_distance_um : float
+        Stand-off of each probe's home tip from ``home_center_um`` along its axis [µm].
+    idle_status_rate : float
+        Rate of ``execution_status`` while no plan executes [Hz] (while one does: every
+        control tick; a change of state, plan or message: at once).
     profile : str
         Disturbance profile: ``ideal`` (perfect tracking, the default), ``realistic``,
         ``harsh``, or a profile YAML file (:mod:`probe_driver_sim.disturbances`).
@@ -58,8 +61,9 @@ class DriverSettings:
     time_scale: float = 1.0
     probes_config: str = ""
     frame_id: str = "world"
-    home_center: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    home_distance: float = 1000.0
+    home_center_um: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    home_distance_um: float = 1000.0
+    idle_status_rate: float = 1.0
     profile: str = "ideal"
     seed: int = 0
     inject_slips: str = ""
@@ -70,15 +74,15 @@ class DriverSettings:
         for name in ("profile", "inject_slips"):
             if not isinstance(getattr(self, name), str):
                 raise DriverConfigError(f"{name} must be a string, got {getattr(self, name)!r}")
-        for name in ("control_rate", "time_scale", "home_distance"):
+        for name in ("control_rate", "time_scale", "home_distance_um", "idle_status_rate"):
             value = positive_number(getattr(self, name), name, error=DriverConfigError)
             object.__setattr__(self, name, value)
-        center = tuple(float(x) for x in self.home_center)
+        center = tuple(float(x) for x in self.home_center_um)
         if len(center) != 3 or not all(math.isfinite(x) for x in center):
             raise DriverConfigError(
-                f"home_center must be 3 finite numbers, got {self.home_center!r}"
+                f"home_center_um must be 3 finite numbers, got {self.home_center_um!r}"
             )
-        object.__setattr__(self, "home_center", center)
+        object.__setattr__(self, "home_center_um", center)
         if not isinstance(self.frame_id, str) or not self.frame_id:
             raise DriverConfigError(f"frame_id must be a non-empty string, got {self.frame_id!r}")
         if not isinstance(self.probes_config, str):

@@ -50,6 +50,7 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
+from probe_common.execution import PART_LOST
 from probe_common.probes import N_PROBES
 from probe_common.steps import StepKind
 from probe_common.validators import dataclass_from_mapping, positive_number
@@ -425,6 +426,11 @@ class Disturbances:
         Constant error of each tip (stage bias + calibration), world [µm].
     error : Rotation
         Object-frame orientation error ``E`` accumulated by slips.
+    shift : ndarray, shape (3,)
+        Position error ``d`` accumulated by slips, in the nominal object frame [µm]: the
+        true centre is ``c + R d`` (before the grasp fit). A slip turns the part about a
+        point of it that stays put (a pivoting contact, the line through two contacts),
+        so a slip moves the centre as well as turning the part.
     """
 
     def __init__(self, profile: DisturbanceProfile, rng: np.random.Generator) -> None:
@@ -435,7 +441,9 @@ class Disturbances:
         self.tip_offsets_world = bias + calibration
         self._noise = np.asarray(profile.stage_noise_um)
         self.error = Rotation.identity()
+        self.shift = np.zeros(3)
         self._fit = Rotation.identity()  # the grasp fit of the last tick
+        self._fit_about = (np.zeros(3), np.zeros(3))  # (centroid, shift) of that fit [µm]
         self._fired: set[ScheduledSlip] = set()
         self._segment = None  # (plan id, segment index) of the last tick
         self.true_position: np.ndarray | None = None
@@ -446,18 +454,26 @@ class Disturbances:
     def new_object(self) -> None:
         """A plan starts with an approach: a fresh part, placed exactly (no error yet)."""
         self.error = Rotation.identity()
+        self.shift = np.zeros(3)
 
-    def rebase(self, nominal_orientation) -> None:
-        """The grasp was re-seated on a plan starting at ``nominal_orientation``: the error
-        becomes what is left between it and the true orientation (the measurement error).
+    def rebase(self, nominal_orientation, nominal_position=None) -> None:
+        """The grasp was re-seated on a plan starting at ``nominal_orientation`` (and
+        ``nominal_position`` [µm]): the errors become what is left between it and the true
+        pose (the measurement error).
 
-        The true pose is ``fit · nominal · E``; the grasp fit of the tips' errors stays with
-        the grasp, so ``E = nominal⁻¹ · fit⁻¹ · true`` (the fit is not counted twice).
+        The true pose is ``fit · nominal · E`` and ``fit(c + R d − m) + m + t`` (``m``,
+        ``t``: the fit's centroid and shift); the grasp fit of the tips' errors stays with
+        the grasp, so ``E = nominal⁻¹ · fit⁻¹ · true`` and ``d = R⁻¹ (fit⁻¹(true − m − t)
+        + m − c)`` (the fit is not counted twice).
         """
         if self.true_orientation is None:
             return
         nominal = Rotation.from_quat(nominal_orientation)
         self.error = nominal.inv() * self._fit.inv() * Rotation.from_quat(self.true_orientation)
+        if nominal_position is not None and self.true_position is not None:
+            centroid, shift = self._fit_about
+            unfit = self._fit.inv().apply(self.true_position - centroid - shift) + centroid
+            self.shift = nominal.inv().apply(unfit - np.asarray(nominal_position, dtype=float))
 
     # -- one tick ----------------------------------------------------------------------
 
@@ -493,7 +509,7 @@ class Disturbances:
         noise = self.rng.normal(0.0, 1.0, (N_PROBES, 3)) * self._noise
         tips_real = sample.tips_world + self.tip_offsets_world + noise
         nominal = Rotation.from_quat(sample.object_orientation)
-        position = np.asarray(sample.object_position, dtype=float)
+        position = np.asarray(sample.object_position, dtype=float) + nominal.apply(self.shift)
         if holding:
             engaged = np.flatnonzero(np.asarray(grasp) != 0)
             nominal_tips = sample.tips_world[engaged]
@@ -501,10 +517,12 @@ class Disturbances:
             fit = Rotation.from_rotvec(rotvec)
             self._fit = fit
             centroid = nominal_tips.mean(axis=0)
+            self._fit_about = (centroid, shift)
             rotation = fit * nominal * self.error
             position = fit.apply(position - centroid) + centroid + shift
         else:
             self._fit = Rotation.identity()
+            self._fit_about = (np.zeros(3), np.zeros(3))
             rotation = nominal * self.error
         orientation = rotation.as_quat()
         self.true_position, self.true_orientation = position, orientation
@@ -538,18 +556,23 @@ class Disturbances:
             events += self._detach(plan, plan.steps[step_index], step_index)
         return [e for e in events if e is not None]
 
-    def _turn(self, axis_object, angle: float) -> None:
-        self.error = self.error * Rotation.from_rotvec(_unit(axis_object) * angle)
+    def _turn(self, axis_object, angle: float, pivot_object) -> None:
+        """Turn the part by ``angle`` about ``axis_object`` through its point ``pivot_object``
+        [µm] (object frame): that point stays put, so the centre moves by ``p − δ p``."""
+        turn = Rotation.from_rotvec(_unit(axis_object) * angle)
+        pivot = np.asarray(pivot_object, dtype=float)
+        self.shift = self.shift + self.error.apply(pivot - turn.apply(pivot))
+        self.error = self.error * turn
 
-    def _event(self, kind, probe, step_index, angle, axis) -> DisturbanceEvent:
+    def _event(self, kind, probe, step_index, angle, axis, pivot) -> DisturbanceEvent:
         lost = abs(angle) >= math.radians(self.profile.lose_angle_deg)
         where = f"probe {probe} slipped at step {step_index + 1}"
         message = (
-            f"{where}, part lost"
+            f"{where}, {PART_LOST}"
             if lost
             else f"{where} ({kind.value}, {math.degrees(abs(angle)):.1f}°)"
         )
-        self._turn(axis, angle)
+        self._turn(axis, angle, pivot)
         return DisturbanceEvent(
             kind,
             probe,
@@ -574,17 +597,23 @@ class Disturbances:
             # Contact k slides: the part turns about the line through the other two.
             i, j = (e for e in engaged if e != k)
             return self._event(
-                DisturbanceKind.SLIDE, k + 1, step_index, angle, points[j] - points[i]
+                DisturbanceKind.SLIDE, k + 1, step_index, angle, points[j] - points[i], points[i]
             )
-        return self._event(DisturbanceKind.PIVOT, k + 1, step_index, angle, normals[k])
+        return self._event(DisturbanceKind.PIVOT, k + 1, step_index, angle, normals[k], points[k])
 
     def _scheduled(self, plan, grasp, step_index, slip: ScheduledSlip) -> DisturbanceEvent:
         engaged = [k for k in range(N_PROBES) if grasp[k]]
         k = slip.probe - 1 if slip.probe and grasp[slip.probe - 1] else engaged[0]
         normals = plan.contact_normals(grasp)
-        axis = normals[k] if normals is not None else plan.contact_points(grasp)[k]
+        points = plan.contact_points(grasp)
+        axis = normals[k] if normals is not None else points[k]
         return self._event(
-            DisturbanceKind.INJECTED, k + 1, step_index, math.radians(slip.angle_deg), axis
+            DisturbanceKind.INJECTED,
+            k + 1,
+            step_index,
+            math.radians(slip.angle_deg),
+            axis,
+            points[k],
         )
 
     def _detach(self, plan: DriverPlan, step, step_index: int) -> list[DisturbanceEvent]:
@@ -615,6 +644,7 @@ class Disturbances:
                         step_index,
                         self._draw_angle(),
                         normals[k],
+                        plan.contact_points(step.grasp_after)[k],
                     )
                 )
                 break
@@ -630,8 +660,12 @@ class Disturbances:
             normal = plan.contact_normals(step.grasp_before)[k_d]
             torque_axis = np.cross(point, normal)  # pull along +n at the contact, about O
             angle = abs(self._draw_angle())
+            # The remaining grasp gives way about its contacts' centroid.
+            held = plan.contact_points(step.grasp_after)[after != 0]
             events.append(
-                self._event(DisturbanceKind.DRAG, k_d + 1, step_index, angle, torque_axis)
+                self._event(
+                    DisturbanceKind.DRAG, k_d + 1, step_index, angle, torque_axis, held.mean(0)
+                )
             )
         return events
 

@@ -362,7 +362,7 @@ class SimulatedDriver:
             if not prepared.state.holding:
                 self._disturbances.new_object()
             elif prepared.trajectory.segments[0].phase == "reseat":
-                self._disturbances.rebase(plan.start_orientation)
+                self._disturbances.rebase(plan.start_orientation, plan.start_position)
         self._status = self._running_status(0.0)
         return self._status
 

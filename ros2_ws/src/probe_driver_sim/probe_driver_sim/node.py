@@ -25,11 +25,14 @@ Topics (relative names, so ``/execute`` etc. in the root namespace):
   ``seed``, ``inject_slips`` parameters; docs/driver.md, "Disturbance profiles"); the
   ground truth stays on ``object_pose``;
 - publishes at ``control_rate``: ``tip_poses`` (geometry_msgs/msg/PoseArray),
-  ``joint_states`` (sensor_msgs/msg/JointState), ``object_pose``
-  (geometry_msgs/msg/PoseStamped, once an object has been placed) and
-  ``execution_status`` (probe_msgs/msg/ExecutionStatus); the samples of one tick share one
-  header stamp. A status is also published at once on a plan's acceptance, rejection or
-  cancel.
+  ``joint_states`` (sensor_msgs/msg/JointState) and ``object_pose``
+  (geometry_msgs/msg/PoseStamped, once an object has been placed); the samples of one
+  tick share one header stamp. ``execution_status`` (probe_msgs/msg/ExecutionStatus) goes
+  out every tick while a plan executes, at once on every change (a plan's acceptance,
+  rejection, cancel, end; a new step or message), and at ``idle_status_rate`` otherwise.
+
+Parameters are read-only (read at start-up) except ``idle_status_rate``, applied live
+(:mod:`probe_common.ros.parameters`).
 
 A plan beyond the size limits of :mod:`probe_driver_sim.conversions` (``MAX_PLAN_BYTES``
 serialised, ``MAX_PLAN_STEPS``...) is rejected with a size reason; the byte limit is checked
@@ -55,7 +58,6 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -73,6 +75,7 @@ from probe_common.ros.interfaces import (
     TOPIC_QOS,
 )
 from probe_common.ros.node_runner import spin_node
+from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_common.rotations import probe_quaternion_from_axis
 from probe_common.stamps import sec_nanosec_from_ns
 from probe_driver.acceptance import PlanAcceptor
@@ -149,13 +152,18 @@ _DESCRIPTIONS = {
     "time_scale": "simulation speed factor (trajectory seconds per node-clock second)",
     "probes_config": "probe layout YAML ('' = probe_common/config/probes.yaml)",
     "frame_id": "frame of every published header",
-    "home_center": "where objects are expected, world [µm]",
-    "home_distance": "home tip = home_center + home_distance * axis [µm]",
+    "home_center_um": "where objects are expected, world [µm]",
+    "home_distance_um": "home tip = home_center_um + home_distance_um * axis [µm]",
+    "idle_status_rate": "execution_status rate while no plan executes [Hz] (live)",
     "state_file": "file keeping the last tips across restarts ('' = none: restart at home)",
     "profile": "disturbance profile: ideal | realistic | harsh | a profile .yaml file",
     "seed": "seed of the disturbance profile's random generator",
     "inject_slips": "extra slips 'STEP:PROGRESS:ANGLE_DEG[:PROBE],...' ('' = none)",
 }
+
+
+#: Parameters applied while the node runs (the others are read-only).
+_LIVE = frozenset({"idle_status_rate"})
 
 
 class DriverSimNode(Node):
@@ -177,10 +185,8 @@ class DriverSimNode(Node):
         super().__init__(node_name, **kwargs)
         self.settings = self._read_settings()
         stages = load_stages(self.settings.probes_config)
-        home = home_tips_world(stages, self.settings.home_center, self.settings.home_distance)
-        state_file = self.declare_parameter(
-            "state_file", "", ParameterDescriptor(description=_DESCRIPTIONS["state_file"])
-        ).value
+        home = home_tips_world(stages, self.settings.home_center_um, self.settings.home_distance_um)
+        state_file = self._params["state_file"]
         self._state_path = Path(state_file).expanduser() if state_file else None
         self._saved: DriverSnapshot | None = None
         self._save_failed = False
@@ -215,6 +221,7 @@ class DriverSimNode(Node):
         )
         self._probe_orientations = [probe_quaternion_from_axis(s.axis_world) for s in stages]
         self._frame = self.settings.frame_id
+        self._last_status = None  # (DriverStatus, monotonic time [s]) last published
 
         self._tip_pub = self.create_publisher(PoseArray, TIP_POSES_TOPIC, TOPIC_QOS)
         self._joint_pub = self.create_publisher(JointState, JOINT_STATES_TOPIC, TOPIC_QOS)
@@ -260,21 +267,40 @@ class DriverSimNode(Node):
         )
 
     def _read_settings(self) -> DriverSettings:
-        self.declare_parameter(
-            "driver_config", "", ParameterDescriptor(description=_DESCRIPTIONS["driver_config"])
+        """Declare the parameters (docs/driver.md, "Parameters") and check them.
+
+        All are read at start-up and read-only, but ``idle_status_rate`` (applied live);
+        rclpy's ``use_sim_time`` too is read at start-up only (it chooses the clock).
+        """
+        config = declare_parameters(
+            self, [ParameterSpec("driver_config", "", _DESCRIPTIONS["driver_config"])]
+        )["driver_config"]
+        defaults = load_driver_settings(config or None).to_dict()
+        specs = [
+            ParameterSpec(
+                name,
+                [float(x) for x in default] if isinstance(default, tuple) else default,
+                _DESCRIPTIONS[name],
+                live=name in _LIVE,
+            )
+            for name, default in defaults.items()
+        ]
+        specs.append(ParameterSpec("state_file", "", _DESCRIPTIONS["state_file"]))
+        self._params = declare_parameters(
+            self, specs, apply=self._apply_parameters, fixed=("use_sim_time",)
         )
-        path = self.get_parameter("driver_config").value
-        defaults = load_driver_settings(path or None).to_dict()
-        values = {}
-        for name, default in defaults.items():
-            if isinstance(default, tuple):
-                default = [float(x) for x in default]
-            descriptor = ParameterDescriptor(description=_DESCRIPTIONS[name])
-            values[name] = self.declare_parameter(name, default, descriptor).value
+        values = {k: v for k, v in self._params.items() if k in defaults}
         try:
             return DriverSettings.from_dict(values)
         except TypeError as exc:
             raise DriverConfigError(f"bad driver parameter: {exc}") from exc
+
+    def _apply_parameters(self, changes) -> None:
+        """Live parameters (``idle_status_rate``): checked as at start-up, then used."""
+        try:
+            self.settings = DriverSettings.from_dict({**self.settings.to_dict(), **changes})
+        except (DriverConfigError, TypeError) as exc:
+            raise ValueError(str(exc)) from exc
 
     def _restore(self, stages, home):
         """Tips and initial status message: from the state file if usable, else home."""
@@ -317,6 +343,22 @@ class DriverSimNode(Node):
 
     def _publish_status(self, status, stamp: Time) -> None:
         self._status_pub.publish(status_msg_from_status(status, stamp, self._frame))
+        self._last_status = (status, time.monotonic())
+
+    def _status_due(self, status) -> bool:
+        """Publish this tick's status? Every tick while executing, every change at once,
+        else at ``idle_status_rate`` (a heartbeat of the idle driver)."""
+        if status.state == ExecutionState.EXECUTING or self._last_status is None:
+            return True
+        last, when = self._last_status
+        if (last.state, last.plan_id, last.step_index, last.message) != (
+            status.state,
+            status.plan_id,
+            status.step_index,
+            status.message,
+        ):
+            return True
+        return time.monotonic() - when >= 1.0 / self.settings.idle_status_rate
 
     def _reject_now(self, plan_id: str, step_count: int, reason: str) -> None:
         stamp, _ = self._now()
@@ -415,7 +457,8 @@ class DriverSimNode(Node):
                     sample.object_position, sample.object_orientation, stamp, self._frame
                 )
             )
-        self._publish_status(tick.status, stamp)
+        if self._status_due(tick.status):
+            self._publish_status(tick.status, stamp)
         for event in tick.disturbances:
             self._disturbance_pub.publish(disturbance_msg_from_event(event, stamp))
         self._save(tick)

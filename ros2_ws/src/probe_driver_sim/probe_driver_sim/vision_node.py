@@ -7,8 +7,9 @@ profile's ``vision_rate_hz`` (30 Hz) on the node clock (sim time with
 newest truth at least ``vision_latency_s`` old, stamped with that truth's stamp (when the
 image was taken), with the noise of :class:`~probe_driver_sim.vision.VisionModel`.
 
-Parameters: ``profile`` (ideal | realistic | harsh | a .yaml file; the driver's), ``seed``
-(of this node's own generator), ``frame_id`` is taken from the truth.
+Parameters (read-only: read at start-up): ``profile`` (ideal | realistic | harsh | a .yaml
+file; the driver's), ``seed`` (of this node's own generator); ``frame_id`` is taken from
+the truth.
 """
 
 from __future__ import annotations
@@ -17,12 +18,12 @@ import sys
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 
 from probe_common.ros.geometry_conversions import pose_from_msg
 from probe_common.ros.interfaces import OBJECT_POSE_MEASURED_TOPIC, OBJECT_POSE_TOPIC, TOPIC_QOS
 from probe_common.ros.node_runner import spin_node
+from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_common.stamps import ns_from_stamp
 from probe_driver.errors import DriverConfigError
 from probe_driver_sim.conversions import measured_msg_from_measurement
@@ -41,12 +42,17 @@ class VisionSimNode(Node):
 
     def __init__(self, node_name: str = "probe_vision_sim", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        name = self.declare_parameter(
-            "profile", "ideal", ParameterDescriptor(description="disturbance profile")
-        ).value
-        seed = self.declare_parameter(
-            "seed", 1, ParameterDescriptor(description="seed of the camera's noise")
-        ).value
+        # Read at start-up (the model is built from them): read-only.
+        values = declare_parameters(
+            self,
+            [
+                ParameterSpec(
+                    "profile", "ideal", "disturbance profile: ideal | realistic | harsh | a .yaml"
+                ),
+                ParameterSpec("seed", 1, "seed of the camera's noise"),
+            ],
+        )
+        name, seed = values["profile"], values["seed"]
         self.profile = load_profile(name)
         self.model = VisionModel(self.profile, np.random.default_rng(int(seed)))
         self._delay = DelayLine(self.profile.vision_latency_s)

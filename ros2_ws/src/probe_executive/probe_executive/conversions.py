@@ -66,6 +66,7 @@ def plan_request_from_command(cmd: RequestPlan) -> PlanSrv.Request:
     # The goal keeps the part where it is: a reorientation, no translation.
     req.goal_position = point_msg_from_point(cmd.start_position)
     req.start_grasp = [] if cmd.start_grasp is None else [int(c) for c in cmd.start_grasp]
+    req.regrasp = bool(cmd.regrasp)
     req.execute = False
     return req
 

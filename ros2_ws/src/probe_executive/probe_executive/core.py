@@ -34,7 +34,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from probe_common.execution import ExecutionState
+from probe_common.execution import PART_LOST, ExecutionState
 from probe_common.rotations import HAND_TYPED_TOLERANCE, angle_between, checked_quaternion
 from probe_common.steps import StepKind
 from probe_common.validators import is_integer
@@ -86,6 +86,20 @@ class ExecutiveSettings:
     stop_before_end : float
         A deviation in the last part of a rotation (progress above this) waits: a stop
         then may land in the next step.
+    plan_timeout : float
+        A ``/plan`` call not answered in this time ends the goal [s].
+    measurement_timeout : float
+        While a plan runs or its end is being measured, no measurement for this long is
+        a missing camera [s]: the goal ends (or goes on open loop, below).
+    status_timeout : float
+        While a plan is sent, runs or stops, no status of it for this long is a missing
+        driver [s]: the goal ends and nothing is known to be held.
+    open_loop : bool
+        False (the default): a missing camera stops the plan and ends the goal, FAILED.
+        True: the plan runs to its end open loop, and the goal succeeds unverified
+        (the result's reason says so).
+    measurement_topic, status_topic : str
+        Names the reasons give for the missing inputs.
     """
 
     tolerance: float = math.radians(1.0)
@@ -93,10 +107,22 @@ class ExecutiveSettings:
     confirm: int = 3
     settle: int = 5
     stop_before_end: float = 0.85
+    plan_timeout: float = 120.0
+    measurement_timeout: float = 5.0
+    status_timeout: float = 10.0
+    open_loop: bool = False
+    measurement_topic: str = "/object_pose_measured"
+    status_topic: str = "/execution_status"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise ValueError(f"tolerance must be > 0 rad, got {self.tolerance!r}")
+        for name in ("plan_timeout", "measurement_timeout", "status_timeout"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be > 0 s, got {value!r}")
+        if not isinstance(self.open_loop, bool):
+            raise ValueError(f"open_loop must be true or false, got {self.open_loop!r}")
         for name in ("max_replans", "confirm", "settle"):
             value = getattr(self, name)
             if not is_integer(value) or value < (0 if name == "max_replans" else 1):
@@ -155,7 +181,9 @@ class Held:
 class RequestPlan(NamedTuple):
     """Ask ``/plan`` (without execute) for a plan from this pose to the goal.
 
-    ``start_grasp`` None: the planner chooses (nothing held).
+    ``start_grasp`` None: the planner chooses (nothing held). ``regrasp``: the grasp is
+    the one in hand; if a slip left it ineligible at the measured orientation, the plan
+    starts with a finger gait to an eligible grasp (``Plan.srv`` ``regrasp``).
     """
 
     object_name: str
@@ -164,6 +192,7 @@ class RequestPlan(NamedTuple):
     goal_orientation: tuple[float, ...]
     start_grasp: tuple[int, ...] | None
     replan: int  # 0 for the first plan, then 1, 2, ...
+    regrasp: bool = False
 
 
 class Execute(NamedTuple):
@@ -302,6 +331,7 @@ class _Run:
     settle_after_ns: int = 0
     settling: list = field(default_factory=list)
     grasp: tuple[int, ...] | None = None
+    lost: str = ""  # the driver's message when the part was lost (to pick it up again)
 
 
 class Executive:
@@ -312,9 +342,14 @@ class Executive:
     goal : ReorientGoal
     settings : ExecutiveSettings
     held : Held, optional
-        What the driver holds from an earlier goal (None: nothing known to be held).
+        What the driver holds from an earlier goal (None: nothing known to be held). Used
+        when it is the goal's object; kept for later goals (:attr:`held_after`) when this
+        goal sends nothing to the driver (another object unknown to the planner, no plan).
     measured : tuple (position (3,) [µm], orientation (4,)), optional
         The latest measurement before the goal (where the part lies).
+
+    Timeouts (:meth:`on_time`) are in the seconds of the clock the caller feeds it
+    (the node: a monotonic clock); without :meth:`on_time` calls none fires.
     """
 
     def __init__(
@@ -333,12 +368,33 @@ class Executive:
         self.feedback = Feedback(message="planning")
         self.result: ReorientResult | None = None
         self.held: Held | None = held if held and held.object_name == goal.object_name else None
+        self._held_before = held
+        #: True once a plan was sent to the driver (what it holds may have changed).
+        self.touched = False
         self._measured = measured
+        self._now: float | None = None
+        self._since: float | None = None  # when the current phase began [s]
+        self._last_status_s = -math.inf  # of the running plan
+        self._last_measurement_s = -math.inf
+        self._measuring_since: float | None = None  # the plan's first step began
+        self._abort_reason = ""  # a stop that ends the goal FAILED with this reason
+        self._open_loop_reason = ""
         self._run = _Run()
         self._last_error = math.nan
         self._cancel_requested = False
         self._step_progress = 0.0
         self._deviation: tuple[int, float] = (0, 0.0)  # (stamp [ns], angle [rad]) of the last
+
+    @property
+    def pose_after(self) -> tuple | None:
+        """Where the part is once this goal is over (position [µm], orientation): the last
+        measurement, or after an open-loop plan its nominal end (nothing measured it)."""
+        return self._measured
+
+    @property
+    def held_after(self) -> Held | None:
+        """What the driver holds once this goal is over, as far as the executive knows."""
+        return self.held if self.touched else self._held_before
 
     # -- inputs ------------------------------------------------------------------------
 
@@ -359,32 +415,64 @@ class Executive:
         if plan is None:
             where = "the measured orientation" if self.replans else "the start"
             return self._finish(Outcome.FAILED, f"no plan from {where}: {reason}")
+        if not plan.steps:
+            # The planner found the part at the goal: nothing to execute, nothing to wait for.
+            error = float(angle_between(plan.start_orientation, self.goal.goal_orientation))
+            self._feedback(-1, 0, 1.0, "already at the goal: nothing to execute")
+            return self._finish(Outcome.SUCCEEDED, "", error)
         self._run = _Run(plan=plan)
-        self.phase = Phase.STARTING
+        self._enter(Phase.STARTING)
+        self._measuring_since = None
+        self.touched = True
         self._feedback(-1, len(plan.steps), 0.0, f"executing plan {plan.plan_id!r}")
         return [Execute(plan.plan_id)]
 
     def on_status(self, status: Status) -> list:
         """A status of the driver (others' plans are ignored)."""
         run = self._run
+        if (
+            self.phase in (Phase.EXECUTING, Phase.STOPPING)
+            and status.state == ExecutionState.IDLE
+            and not status.plan_id
+        ):
+            # Only a driver (re)starting says IDLE: the plan and the grasp are gone.
+            self.held = None
+            return self._finish(
+                Outcome.FAILED, f"the driver restarted during the plan: {status.message}"
+            )
         if run.plan is None or status.plan_id != run.plan.plan_id:
             return []
         if self.phase in (Phase.PLANNING, Phase.SETTLING, Phase.DONE):
             return []
+        if self._now is not None:
+            self._last_status_s = self._now
         state = status.state
         if state == REJECTED:
             return self._finish(Outcome.FAILED, f"the driver rejected the plan: {status.message}")
         if state == FAILED:
             self.held = None
+            if PART_LOST in status.message and not self._cancel_requested:
+                # The part lies where it fell and the camera still sees it: measure it and
+                # pick it up again from there (a replan with nothing held).
+                run.grasp, run.lost = None, status.message
+                self._enter(Phase.SETTLING)
+                run.settle_after_ns = status.stamp_ns
+                run.settling = []
+                self._feedback(
+                    -1, status.step_count, status.progress, f"{status.message}, measuring"
+                )
+                return []
             return self._finish(Outcome.FAILED, status.message)
         if state == EXECUTING:
             if self.phase == Phase.STARTING:
-                self.phase = Phase.EXECUTING
+                self._enter(Phase.EXECUTING)
+            if status.step_index >= 0 and self._measuring_since is None:
+                self._measuring_since = self._now  # the part is held: the camera sees it
             self._feedback(
                 status.step_index, status.step_count, status.progress, self._step_text(status)
             )
             if self.phase == Phase.EXECUTING and self._cancel_requested:
-                self.phase = Phase.STOPPING
+                self._enter(Phase.STOPPING)
                 return [Cancel()]
             if self.phase == Phase.EXECUTING and run.pending and self._may_stop_now():
                 return self._stop()
@@ -394,7 +482,12 @@ class Executive:
             self.held = Held(self.goal.object_name, run.grasp)
             if self._cancel_requested:
                 return self._finish(Outcome.CANCELLED, "cancelled")
-            self.phase = Phase.SETTLING
+            if self._abort_reason:
+                return self._finish(Outcome.FAILED, self._abort_reason)
+            if self._open_loop_reason and state == SUCCEEDED:
+                self._assume_plan_end()
+                return self._finish(Outcome.SUCCEEDED, self._open_loop_reason, math.nan)
+            self._enter(Phase.SETTLING)
             run.settle_after_ns = status.stamp_ns
             run.settling = []
             what = "plan finished" if state == SUCCEEDED else "plan stopped"
@@ -406,6 +499,8 @@ class Executive:
     def on_measurement(self, stamp_ns: int, position, orientation) -> list:
         """A measured pose (``position`` (3,) [µm], ``orientation`` (4,))."""
         self._measured = (tuple(float(v) for v in position), tuple(float(v) for v in orientation))
+        if self._now is not None:
+            self._last_measurement_s = self._now
         run = self._run
         if self.phase == Phase.SETTLING:
             if stamp_ns > run.settle_after_ns:
@@ -439,7 +534,7 @@ class Executive:
         self._cancel_requested = True
         if self.phase in (Phase.EXECUTING, Phase.STARTING):
             if self.phase == Phase.EXECUTING:
-                self.phase = Phase.STOPPING
+                self._enter(Phase.STOPPING)
                 return [Cancel()]
             return []  # the plan's first status will be answered with a cancel
         if self.phase == Phase.SETTLING:
@@ -459,8 +554,73 @@ class Executive:
             and self._step_progress <= self.settings.stop_before_end
         )
 
+    def on_time(self, now_s: float) -> list:
+        """The caller's clock [s] (monotonic): ends a goal whose inputs stopped coming.
+
+        ``/plan`` silent for ``plan_timeout``; no status of the running plan for
+        ``status_timeout`` (the driver is gone: nothing is known to be held); no
+        measurement for ``measurement_timeout`` once the plan's first step began or while
+        its end is measured (the camera is gone: the plan is stopped and the goal fails,
+        or with ``open_loop`` it runs on and succeeds unverified). Call it before every
+        input too, so that the inputs are timed.
+        """
+        self._now = now_s
+        if self._since is None:
+            self._since = now_s
+        s = self.settings
+        waited = now_s - self._since
+        if self.phase == Phase.PLANNING and waited > s.plan_timeout:
+            return self.on_plan(None, f"/plan did not answer in {s.plan_timeout:g} s")
+        if self.phase in (Phase.STARTING, Phase.EXECUTING, Phase.STOPPING):
+            silent = now_s - max(self._since, self._last_status_s)
+            if silent > s.status_timeout:
+                self.held = None
+                return self._finish(
+                    Outcome.FAILED,
+                    f"no status of plan {self._run.plan.plan_id!r} on {s.status_topic} for "
+                    f"{silent:.1f} s: the driver is not running or lost the plan (nothing is "
+                    "known to be held)",
+                )
+        if self._open_loop_reason or self.phase not in (Phase.EXECUTING, Phase.SETTLING):
+            return []
+        if self.phase == Phase.EXECUTING and self._measuring_since is None:
+            return []  # approaching: the part is not held yet, nothing to see
+        began = self._since if self.phase == Phase.SETTLING else self._measuring_since
+        blind = now_s - max(began, self._last_measurement_s)
+        if blind <= s.measurement_timeout:
+            return []
+        missing = f"no measurement on {s.measurement_topic} for {blind:.1f} s"
+        fb = self.feedback
+        if s.open_loop:
+            self._open_loop_reason = (
+                f"open loop: {missing}; the plan ran to its end, the orientation is not verified"
+            )
+            self._feedback(fb.step_index, fb.step_count, fb.progress, self._open_loop_reason)
+            if self.phase == Phase.SETTLING:
+                self._assume_plan_end()
+                return self._finish(Outcome.SUCCEEDED, self._open_loop_reason, math.nan)
+            return []
+        if self.phase == Phase.SETTLING:
+            return self._finish(Outcome.FAILED, f"{missing}: is the camera running?")
+        self._abort_reason = f"{missing}: is the camera running? The plan was stopped"
+        self._enter(Phase.STOPPING)
+        self._feedback(fb.step_index, fb.step_count, fb.progress, f"{missing}: stopping")
+        return [Cancel()]
+
+    def _assume_plan_end(self) -> None:
+        """Open loop: the part is taken to be where the plan ended (nominal)."""
+        plan = self._run.plan
+        self._measured = (
+            tuple(float(v) for v in plan.goal_position),
+            tuple(float(v) for v in plan.goal_orientation),
+        )
+
+    def _enter(self, phase: Phase) -> None:
+        self.phase = phase
+        self._since = self._now
+
     def _stop(self) -> list:
-        self.phase = Phase.STOPPING
+        self._enter(Phase.STOPPING)
         self._feedback(
             self.feedback.step_index,
             self.feedback.step_count,
@@ -479,23 +639,26 @@ class Executive:
         if error <= self.tolerance:
             return self._finish(Outcome.SUCCEEDED, "", error)
         if len(self.replans) >= self.max_replans:
+            if run.lost:
+                return self._finish(Outcome.FAILED, run.lost, error)
             return self._finish(
                 Outcome.FAILED,
                 f"gave up after {len(self.replans)} replans: orientation error "
                 f"{math.degrees(error):.2f}° > tolerance {math.degrees(self.tolerance):.2f}°",
                 error,
             )
-        reason = (
-            f"deviation {math.degrees(self._deviation[1]):.2f}° from the plan"
-            if run.pending
-            else f"ended {math.degrees(error):.2f}° from the goal"
-        )
+        if run.lost:
+            reason = f"{run.lost}: picking it up again"
+        elif run.pending:
+            reason = f"deviation {math.degrees(self._deviation[1]):.2f}° from the plan"
+        else:
+            reason = f"ended {math.degrees(error):.2f}° from the goal"
         deviation = self._deviation[1] if run.pending else error
         self.replans.append(Replan(len(self.replans) + 1, run.settle_after_ns, reason, deviation))
         return [self._request(tuple(q), tuple(positions.mean(axis=0)), run.grasp)]
 
     def _request(self, orientation, position, grasp) -> RequestPlan:
-        self.phase = Phase.PLANNING
+        self._enter(Phase.PLANNING)
         n = len(self.replans)
         self._feedback(-1, 0, 0.0, "replanning from the measured pose" if n else "planning")
         return RequestPlan(
@@ -505,6 +668,7 @@ class Executive:
             self.goal.goal_orientation,
             None if grasp is None else tuple(int(c) for c in grasp),
             n,
+            regrasp=grasp is not None,
         )
 
     def _finish(self, outcome: Outcome, reason: str, error: float | None = None) -> list:
@@ -514,7 +678,7 @@ class Executive:
                 if self._measured is not None
                 else math.nan
             )
-        self.phase = Phase.DONE
+        self._enter(Phase.DONE)
         self.result = ReorientResult(outcome, float(error), len(self.replans), reason)
         return [Finish(self.result)]
 

@@ -13,8 +13,15 @@ subscriptions and the ``/plan`` answers drive the core on the same executor.
 - publishes ``cancel`` (std_msgs/msg/Empty) to stop a plan, on a deviation or when the
   action is cancelled.
 
-Parameters: ``tolerance_deg`` (1.0), ``max_replans`` (5), ``confirm`` (3), ``settle`` (5),
-``plan_timeout`` (120 s of the node clock's wall time). ``ros2 action send_goal /reorient
+- publishes ``executive_events`` (std_msgs/msg/String, one JSON object per event: a goal
+  accepted or rejected, a replan, a goal's end with its outcome and reason), so that a
+  recording holds why a goal ended.
+
+Parameters (:data:`PARAMETERS`, all applied live: the timeouts and ``open_loop`` at once,
+the others from the next goal on; docs/executive.md): ``tolerance_rad``, ``max_replans``,
+``confirm``, ``settle``, ``plan_timeout_s``, ``measurement_timeout_s``,
+``status_timeout_s``, ``open_loop``. Timeouts run on a monotonic clock (wall time, so that
+they fire even when a stopped driver stops the sim clock). ``ros2 action send_goal /reorient
 probe_msgs/action/Reorient "{object_name: cam, goal_orientation: {...}, tolerance: 0.0175}"
 --feedback`` works on a ROS install; here ``probe-cell --closed-loop`` and the tests send
 goals with rclpy's ActionClient.
@@ -22,24 +29,28 @@ goals with rclpy's ActionClient.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
+from collections.abc import Mapping
+from dataclasses import replace
 
 from geometry_msgs.msg import PoseWithCovarianceStamped
 from probe_msgs.action import Reorient
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
 from probe_msgs.srv import Plan as PlanSrv
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.task import Future
-from std_msgs.msg import Empty
+from std_msgs.msg import Empty, String
 
 from probe_common.ros.interfaces import (
     CANCEL_TOPIC,
     EXECUTE_TOPIC,
     EXECUTION_STATUS_TOPIC,
+    EXECUTIVE_EVENTS_TOPIC,
     FOLLOWER_QOS,
     OBJECT_POSE_MEASURED_TOPIC,
     PLAN_SERVICE,
@@ -47,6 +58,7 @@ from probe_common.ros.interfaces import (
     TOPIC_QOS,
 )
 from probe_common.ros.node_runner import spin_node
+from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_driver.conversions import driver_plan_from_msg
 from probe_driver.errors import PlanRejectedError
 from probe_executive.conversions import (
@@ -71,6 +83,82 @@ from probe_executive.errors import ExecutiveConfigError
 
 #: Resend period of the handshake request to /plan [s].
 HANDSHAKE_PERIOD = 2.0
+#: Period of the timer that resends the handshake and checks the timeouts [s].
+TIMER_PERIOD = 0.2
+
+_DEFAULTS = ExecutiveSettings()
+
+#: The node's parameters (all live) and the :class:`ExecutiveSettings` field of each.
+PARAMETERS: dict[str, tuple[ParameterSpec, str]] = {
+    spec.name: (spec, field)
+    for spec, field in (
+        (
+            ParameterSpec(
+                "tolerance_rad",
+                _DEFAULTS.tolerance,
+                "default goal tolerance and replan threshold [rad] (a goal's tolerance "
+                "overrides it)",
+                live=True,
+            ),
+            "tolerance",
+        ),
+        (
+            ParameterSpec(
+                "max_replans", _DEFAULTS.max_replans, "default bound on replans per goal", live=True
+            ),
+            "max_replans",
+        ),
+        (
+            ParameterSpec(
+                "confirm",
+                _DEFAULTS.confirm,
+                "measurements in a row beyond tolerance that make a deviation",
+                live=True,
+            ),
+            "confirm",
+        ),
+        (
+            ParameterSpec(
+                "settle", _DEFAULTS.settle, "measurements averaged after a stop", live=True
+            ),
+            "settle",
+        ),
+        (
+            ParameterSpec(
+                "plan_timeout_s", _DEFAULTS.plan_timeout, "give up on a /plan call [s]", live=True
+            ),
+            "plan_timeout",
+        ),
+        (
+            ParameterSpec(
+                "measurement_timeout_s",
+                _DEFAULTS.measurement_timeout,
+                "no measured pose for this long while a plan runs: the camera is missing [s]",
+                live=True,
+            ),
+            "measurement_timeout",
+        ),
+        (
+            ParameterSpec(
+                "status_timeout_s",
+                _DEFAULTS.status_timeout,
+                "no status of the running plan for this long: the driver is missing [s]",
+                live=True,
+            ),
+            "status_timeout",
+        ),
+        (
+            ParameterSpec(
+                "open_loop",
+                _DEFAULTS.open_loop,
+                "without measurements, run the plan open loop and succeed unverified "
+                "(false: stop it and fail)",
+                live=True,
+            ),
+            "open_loop",
+        ),
+    )
+}
 
 
 class ExecutiveNode(Node):
@@ -79,32 +167,23 @@ class ExecutiveNode(Node):
     def __init__(self, node_name: str = "probe_executive", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
 
-        def param(name, default, text):
-            return self.declare_parameter(
-                name, default, ParameterDescriptor(description=text)
-            ).value
-
+        values = declare_parameters(
+            self, [spec for spec, _ in PARAMETERS.values()], apply=self._apply_parameters
+        )
+        self._event_pub = self.create_publisher(String, EXECUTIVE_EVENTS_TOPIC, TOPIC_QOS)
+        self._status_sub = self.create_subscription(
+            ExecutionStatus, EXECUTION_STATUS_TOPIC, self._on_status, FOLLOWER_QOS
+        )
+        self._measured_sub = self.create_subscription(
+            PoseWithCovarianceStamped, OBJECT_POSE_MEASURED_TOPIC, self._on_measured, FOLLOWER_QOS
+        )
         try:
-            self.settings = ExecutiveSettings(
-                tolerance=math.radians(
-                    float(param("tolerance_deg", 1.0, "default tolerance [deg]"))
-                ),
-                max_replans=int(param("max_replans", 5, "default bound on replans per goal")),
-                confirm=int(param("confirm", 3, "measurements beyond tolerance for a deviation")),
-                settle=int(param("settle", 5, "measurements averaged after a stop")),
-            )
+            self.settings = self._settings_with(ExecutiveSettings(), values)
         except ValueError as exc:
             raise ExecutiveConfigError(str(exc)) from exc
-        self.plan_timeout = float(param("plan_timeout", 120.0, "give up on a /plan call [s]"))
         self._plan_client = self.create_client(PlanSrv, PLAN_SERVICE)
         self._execute_pub = self.create_publisher(ManipulationPlan, EXECUTE_TOPIC, TOPIC_QOS)
         self._cancel_pub = self.create_publisher(Empty, CANCEL_TOPIC, TOPIC_QOS)
-        self.create_subscription(
-            ExecutionStatus, EXECUTION_STATUS_TOPIC, self._on_status, FOLLOWER_QOS
-        )
-        self.create_subscription(
-            PoseWithCovarianceStamped, OBJECT_POSE_MEASURED_TOPIC, self._on_measured, FOLLOWER_QOS
-        )
         self._server = ActionServer(
             self,
             Reorient,
@@ -122,21 +201,52 @@ class ExecutiveNode(Node):
         self._last_plan_id = ""
         self._handshaken = False
         self._pending: RequestPlan | None = None
-        self._pending_since = 0.0
         self._handshake_sent = 0.0
         self._request_id = 0
         self._last_feedback = None
-        self._retry = self.create_timer(0.2, self._on_retry)
-        self.get_logger().info(
-            f"ready: /reorient, tolerance {math.degrees(self.settings.tolerance):g}°, "
-            f"at most {self.settings.max_replans} replans"
+        # A steady clock: on sim time a dead driver stops /clock, and the timeouts must fire.
+        self._timer = self.create_timer(
+            TIMER_PERIOD, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        self.get_logger().info(
+            f"ready: /reorient, tolerance {self.settings.tolerance:g} rad "
+            f"({math.degrees(self.settings.tolerance):g}°), at most "
+            f"{self.settings.max_replans} replans, "
+            + ("open loop" if self.settings.open_loop else "stopping")
+            + f" after {self.settings.measurement_timeout:g} s without measurements"
+        )
+
+    # -- parameters ----------------------------------------------------------------------
+
+    def _settings_with(self, base: ExecutiveSettings, values: Mapping) -> ExecutiveSettings:
+        """``base`` with parameter values (raises ValueError naming a bad one)."""
+        fields = {PARAMETERS[name][1]: value for name, value in values.items()}
+        return replace(
+            base,
+            **fields,
+            measurement_topic=self._measured_sub.topic_name,
+            status_topic=self._status_sub.topic_name,
+        )
+
+    def _apply_parameters(self, changes: Mapping) -> None:
+        """Live parameters: the next goal takes them; the running one its timeouts."""
+        self.settings = self._settings_with(self.settings, changes)
+        if self._exe is not None:
+            self._exe.settings = self.settings
+        self.get_logger().info(f"parameters applied: {dict(changes)}")
+
+    def _event(self, event: str, **fields) -> None:
+        """One JSON object on ``executive_events`` (recorded with the run)."""
+        self._event_pub.publish(String(data=json.dumps({"event": event, **fields})))
 
     # -- action --------------------------------------------------------------------------
 
     def _on_goal(self, _request) -> GoalResponse:
         if self._exe is not None:
-            self.get_logger().warning("goal rejected: a reorientation is running")
+            # One goal at a time (docs/executive.md): a second client is told at once.
+            reason = f"a reorientation of {self._exe.goal.object_name!r} is running"
+            self.get_logger().warning(f"goal rejected: {reason}")
+            self._event("rejected", reason=reason)
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
@@ -150,15 +260,23 @@ class ExecutiveNode(Node):
             goal = goal_from_msg(goal_handle.request)
         except ValueError as exc:
             goal_handle.abort()
+            self._event("result", outcome="failed", reason=f"bad goal: {exc}")
             return Reorient.Result(success=False, final_error=-1.0, reason=f"bad goal: {exc}")
         self._goal_handle = goal_handle
         self._done = Future()
         self._exe = Executive(goal, self.settings, held=self._held, measured=self._measured)
         self.get_logger().info(f"goal: {goal.object_name} to {list(goal.goal_orientation)}")
+        self._event(
+            "goal", object_name=goal.object_name, goal_orientation=list(goal.goal_orientation)
+        )
+        self._exe.on_time(time.monotonic())
         self._run(self._exe.start())
         result = await self._done
         exe, self._exe, self._goal_handle = self._exe, None, None
-        self._held = exe.held
+        self._pending = None
+        # Kept across goals, also failed ones and other objects' (Executive.held_after).
+        self._held = exe.held_after
+        self._measured = exe.pose_after
         if result.outcome == Outcome.SUCCEEDED:
             goal_handle.succeed()
         elif result.outcome == Outcome.CANCELLED and goal_handle.is_cancel_requested:
@@ -169,6 +287,13 @@ class ExecutiveNode(Node):
             f"goal {result.outcome.value}: error {math.degrees(result.final_error):.2f}°, "
             f"{result.replans} replans{': ' + result.reason if result.reason else ''}"
         )
+        self._event(
+            "result",
+            outcome=result.outcome.value,
+            reason=result.reason,
+            final_error_rad=None if math.isnan(result.final_error) else result.final_error,
+            replans=result.replans,
+        )
         return result_msg_from_result(result)
 
     # -- commands ------------------------------------------------------------------------
@@ -176,8 +301,10 @@ class ExecutiveNode(Node):
     def _run(self, commands) -> None:
         for cmd in commands:
             if isinstance(cmd, RequestPlan):
-                self._pending, self._pending_since = cmd, time.monotonic()
+                self._pending = cmd
                 self._request_id += 1
+                if cmd.replan:
+                    self._event("replan", index=cmd.replan, reason=self._exe.replans[-1].reason)
                 self._try_plan()
             elif isinstance(cmd, Execute):
                 self.get_logger().info(f"executing plan {cmd.plan_id!r}")
@@ -185,7 +312,9 @@ class ExecutiveNode(Node):
             elif isinstance(cmd, Cancel):
                 self._cancel_pub.publish(Empty())
             elif isinstance(cmd, Finish) and self._done is not None:
-                self._done.set_result(cmd.result)
+                self._pending = None
+                if not self._done.done():
+                    self._done.set_result(cmd.result)
         self._publish_feedback()
 
     def _try_plan(self) -> None:
@@ -213,13 +342,11 @@ class ExecutiveNode(Node):
             self._handshaken = True
             self._try_plan()
 
-    def _on_retry(self) -> None:
-        if self._pending is None or self._exe is None:
+    def _on_timer(self) -> None:
+        if self._exe is None:
             return
-        waited = time.monotonic() - self._pending_since
-        if waited > self.plan_timeout:
-            self._pending = None
-            self._run(self._exe.on_plan(None, f"/plan did not answer in {self.plan_timeout:g} s"))
+        self._run(self._exe.on_time(time.monotonic()))
+        if self._pending is None or self._exe is None:
             return
         if not self._handshaken and time.monotonic() - self._handshake_sent < HANDSHAKE_PERIOD:
             return
@@ -245,12 +372,14 @@ class ExecutiveNode(Node):
 
     def _on_status(self, msg: ExecutionStatus) -> None:
         if self._exe is not None:
+            self._run(self._exe.on_time(time.monotonic()))
             self._run(self._exe.on_status(status_from_msg(msg)))
 
     def _on_measured(self, msg: PoseWithCovarianceStamped) -> None:
         stamp, position, orientation = measurement_from_msg(msg)
         self._measured = (position, orientation)
         if self._exe is not None:
+            self._run(self._exe.on_time(time.monotonic()))
             self._run(self._exe.on_measurement(stamp, position, orientation))
 
     def _publish_feedback(self) -> None:
@@ -268,7 +397,7 @@ class ExecutiveNode(Node):
 
 
 def main(args=None) -> int:
-    """Console script ``probe-executive`` (``--ros-args -p tolerance_deg:=0.5``)."""
+    """Console script ``probe-executive`` (``--ros-args -p tolerance_rad:=0.01``)."""
     return spin_node("probe-executive", ExecutiveNode, args, config_errors=ExecutiveConfigError)
 
 

@@ -314,6 +314,7 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
         goal_position=values["goal_position"],
         start_grasp=start_grasp,
         time_limit=time_limit if time_limit > 0 else None,
+        regrasp=bool(req.regrasp) and start_grasp is not None,
     )
     overrides = PlanOverrides(
         sampling=sampling,
@@ -341,6 +342,7 @@ def plan_srv_request_from_request(
         goal_orientation=quaternion_msg_from_quat(request.goal_orientation),
         goal_position=point_msg_from_point(request.goal_position),
         start_grasp=[] if request.start_grasp is None else [int(c) for c in request.start_grasp],
+        regrasp=bool(request.regrasp),
         sampling=overrides.sampling or "",
         generations=overrides.generations or 0,
         adhesion=adhesion,

@@ -36,7 +36,6 @@ from dataclasses import replace
 
 from probe_msgs.msg import GraphStats, ManipulationPlan
 from probe_msgs.srv import Plan as PlanSrv
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -46,6 +45,7 @@ from rclpy.utilities import remove_ros_args
 from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
 from probe_common.ros.interfaces import EXECUTE_TOPIC, PLAN_SERVICE, TOPIC_QOS
 from probe_common.ros.node_runner import spin_node
+from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_planner.conversions import (
     PlanOverrides,
     graph_stats_msg_from_stats,
@@ -113,16 +113,17 @@ class PlannerNode(Node):
     # ----------------------------------------------------------------------------------
 
     def _read_settings(self) -> PlannerSettings:
-        values = {}
-        for name, (default, description) in PARAMETERS.items():
-            descriptor = ParameterDescriptor(description=description, read_only=True)
-            if name == "preload":
-                # An empty list has no ROS type of its own: declare the type, no value.
-                self.declare_parameter(name, Parameter.Type.STRING_ARRAY, descriptor)
-                values[name] = self.get_parameter_or(name, None).value or []
-            else:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-        return PlannerSettings.from_values(values)
+        # All read once at start-up: read-only (docs/planner-node.md, "Parameters").
+        specs = [
+            ParameterSpec(
+                name,
+                default,
+                description,
+                array_type=Parameter.Type.STRING_ARRAY if name == "preload" else None,
+            )
+            for name, (default, description) in PARAMETERS.items()
+        ]
+        return PlannerSettings.from_values(declare_parameters(self, specs))
 
     def planner_for(self, object_name: str, overrides: PlanOverrides) -> Planner:
         """The planner of an object and a request's parameters, built (or loaded) on first use.
@@ -209,12 +210,21 @@ class PlannerNode(Node):
         response.planning_time = time.perf_counter() - t0
         outcome = "ok" if response.success else response.error_code
         line = f"plan {name}: {outcome}, {response.message}, {response.planning_time:.3f} s"
-        # rclpy ties a logging call site to one severity: two calls, not a chosen method.
+        # rclpy ties a logging call site to one severity: one call per severity.
         if response.success:
             log.info(line)
+        elif is_handshake(request):
+            # Clients prove both directions of the service with it (docs/testing.md): not
+            # a client's mistake, so not a warning.
+            log.debug(f"{line} (handshake)")
         else:
             log.warning(line)
         return response
+
+
+def is_handshake(request: PlanSrv.Request) -> bool:
+    """A request with an empty ``object_name``: refused at once, the clients' handshake."""
+    return not request.object_name
 
 
 _USAGE = """usage: probe-planner [--ros-args ...]

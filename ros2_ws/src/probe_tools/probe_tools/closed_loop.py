@@ -117,6 +117,7 @@ class _Loop:
             start_position=cmd.start_position,
             goal_position=cmd.start_position,
             start_grasp=cmd.start_grasp,
+            regrasp=cmd.regrasp,
         )
         try:
             plan = self.planner.plan(request)

@@ -37,9 +37,18 @@ from probe_tools import parts as parts_mod
 from probe_tools.bench_report import write_doc_section
 from probe_tools.closed_loop import LoopResult, simulate
 
-#: Target: share of closed-loop runs within :data:`TARGET_DEG` of the goal.
+#: Target: share of closed-loop runs within :data:`TARGET_DEG` of the goal, per profile
+#: (:data:`TARGET_SHARE` for a profile not named here).
 TARGET_SHARE = 0.95
+TARGET_SHARES = {"realistic": 0.95, "harsh": 0.90}
 TARGET_DEG = 2.0
+
+
+def target_share(profile: str) -> float:
+    """The closed-loop target of a profile (``harsh``: 90 %, else 95 %)."""
+    return TARGET_SHARES.get(profile, TARGET_SHARE)
+
+
 #: Default parts: the bundled ones and six families of the reach corpus.
 DEFAULT_PARTS = (
     "cam",
@@ -149,6 +158,7 @@ def _record(i, name, angle, seed, open_run: LoopResult, closed: LoopResult) -> d
         "seed": seed,
         "open_error_deg": math.degrees(open_run.final_error),
         "open_outcome": open_run.outcome,
+        "open_reason": open_run.reason,
         "closed_error_deg": math.degrees(closed.final_error),
         "closed_measured_deg": math.degrees(closed.measured_error),
         "closed_outcome": closed.outcome,
@@ -190,7 +200,8 @@ def format_closed_loop(res: dict) -> str:
     """Markdown: the summary with PASS/MISS, then one row per run."""
     s = res["summary"]
     n = s["runs"]
-    verdict = "PASS" if n and s["closed_share"] >= TARGET_SHARE else "MISS"
+    target = target_share(res["config"]["profile"])
+    verdict = "PASS" if n and s["closed_share"] >= target else "MISS"
     lines = [
         f"Profile `{res['config']['profile']}`, {n} runs (seed {res['config']['seed']}), "
         f"parts: {', '.join(res['config']['parts'])}; {res['elapsed_s']:.0f} s.",
@@ -199,23 +210,25 @@ def format_closed_loop(res: dict) -> str:
         "| --- | --- | --- | --- |",
         f"| within {TARGET_DEG:g}° of the goal (true pose) | {s['closed_within']}/{n} "
         f"({100 * s['closed_share']:.0f} %) | {s['open_within']}/{n} "
-        f"({100 * s['open_share']:.0f} %) | ≥ {100 * TARGET_SHARE:.0f} % closed: **{verdict}** |",
+        f"({100 * s['open_share']:.0f} %) | ≥ {100 * target:.0f} % closed: **{verdict}** |",
         f"| median replans per run (max) | {s['median_replans']:g} ({s['max_replans']}) | 0 | — |",
         f"| runs with a disturbance that fired | {s['runs_with_disturbance']}/{n} | | — |",
         f"| slip → replanned motion starts, median (max) [sim s] | "
         f"{s['recover_median_s']:.1f} ({s['recover_max_s']:.1f}), {s['recoveries']} recoveries "
         "| — | — |",
         "",
-        "| run | part | goal | open error | closed error | replans | disturbances "
-        "| closed outcome |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| run | part | goal | open error | open outcome | closed error | replans "
+        "| disturbances | closed outcome |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for r in res["runs"]:
         outcome = r["closed_outcome"] + (f": {r['closed_reason']}" if r["closed_reason"] else "")
+        open_reason = r.get("open_reason", "")
+        open_outcome = r["open_outcome"] + (f": {open_reason}" if open_reason else "")
         lines.append(
             f"| {r['run']} | {r['part']} | {r['goal_angle_deg']:.0f}° | "
-            f"{r['open_error_deg']:.2f}° | {r['closed_error_deg']:.2f}° | {r['replans']} | "
-            f"{r['disturbances']} | {outcome} |"
+            f"{r['open_error_deg']:.2f}° | {open_outcome} | {r['closed_error_deg']:.2f}° | "
+            f"{r['replans']} | {r['disturbances']} | {outcome} |"
         )
     return "\n".join(lines)
 

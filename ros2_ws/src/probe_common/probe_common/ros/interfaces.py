@@ -25,6 +25,7 @@ __all__ = [
     "DISTURBANCES_TOPIC",
     "EXECUTE_TOPIC",
     "EXECUTION_STATUS_TOPIC",
+    "EXECUTIVE_EVENTS_TOPIC",
     "FOLLOWER_QOS",
     "FOLLOWER_QOS_DEPTH",
     "JOINT_STATES_TOPIC",
@@ -66,6 +67,8 @@ OBJECT_POSE_TOPIC = "object_pose"
 OBJECT_POSE_MEASURED_TOPIC = "object_pose_measured"
 #: ``std_msgs/msg/String`` (one JSON object each): what a disturbance profile did.
 DISTURBANCES_TOPIC = "disturbances"
+#: ``std_msgs/msg/String`` (one JSON object each): the executive's goals, replans and results.
+EXECUTIVE_EVENTS_TOPIC = "executive_events"
 #: ``visualization_msgs/msg/MarkerArray``: the live 3D scene.
 SCENE_TOPIC = "scene"
 #: ``rosgraph_msgs/msg/Clock``: simulated time, when a node runs faster than real time.

@@ -422,10 +422,13 @@ class Planner:
         R_g = Rotation.from_quat(q_g).as_matrix()
         layers = [self._layer(q) for q in temp_q]
         start_rows = layers[0][0]
+        held_row = -1  # an ineligible grasp in hand, re-grasped by first gaits
         if request.start_grasp is not None:
             row = int(cat.find(np.array([request.start_grasp]))[0])
             why = self.explain_grasp(request.start_grasp, q_s)
-            if row < 0 or why:
+            if row >= 0 and why and request.regrasp:
+                held_row = row
+            elif row < 0 or why:
                 raise IneligibleGraspError(
                     f"start grasp {list(request.start_grasp)} is not eligible: "
                     f"{why or 'not a grasp of the catalogue'}"
@@ -462,6 +465,24 @@ class Planner:
             src_parts.append(src_ids)
             dst_parts.append(dst_ids)
             cost_parts.append(cost)
+
+        held_rows = np.zeros(0, dtype=np.int64)
+        if held_row >= 0:
+            held_rows, r_src, r_dst = self._regrasp_edges(held_row, temp_R[0], start_rows)
+            if len(r_src) == 0:
+                raise IneligibleGraspError(
+                    f"start grasp {list(request.start_grasp)} is not eligible: {why}; and no "
+                    "finger gaits at this orientation (one or two) reach an eligible grasp "
+                    "from it"
+                )
+            # held node i has id n_base + n_temp + i; a destination >= len(start_rows) is
+            # a held node too, else a node of the start layer
+            n_s = len(start_rows)
+            add_edges(
+                n_base + n_temp + r_src,
+                np.where(r_dst < n_s, offset[0] + r_dst, n_base + n_temp + r_dst - n_s),
+                np.full(len(r_src), self.params.gait_cost),
+            )
 
         # Temporary layers → their nearest sampled orientations (and back, for the patch).
         near = [nearest_orientations(q, self.oset.quaternions, k)[0] for q in temp_q]
@@ -535,10 +556,15 @@ class Planner:
             tails = {n_done + i: t for i, t in enumerate(tail_more)}
 
         targets_arr = np.concatenate(targets).astype(np.int64)
-        sources = offset[0] + np.searchsorted(start_rows, source_rows)
-        n_total = n_base + n_temp + (1 if len(sources) > 1 else 0)
+        n_held = len(held_rows)
+        if n_held:
+            sources = np.array([n_base + n_temp])  # the grasp in hand (held_rows[0])
+        else:
+            sources = offset[0] + np.searchsorted(start_rows, source_rows)
+        n_total = n_base + n_temp + n_held + (1 if len(sources) > 1 else 0)
         node_grasp = self._node_array("grasp", self._node_grasp64, n_total, reuse_buffers)
         node_grasp[n_base : n_base + n_temp] = temp_grasp
+        node_grasp[n_base + n_temp : n_base + n_temp + n_held] = held_rows
         # Heuristic: geodesic angle to the goal plus g_g per finger gait still needed. A
         # plan must end in a target's grasp and a gait changes one (probe, contact)
         # assignment, so a grasp sharing s assignments with the best target grasp needs
@@ -551,10 +577,15 @@ class Planner:
         np.take(h_orient, self._node_orient64, out=h[:n_base], mode="clip")
         h[:n_base] += np.take(gait_h, self._node_grasp64, mode="clip")
         h[n_base : n_base + n_temp] = angle_between(temp_q, q_g)[temp_layer] + gait_h[temp_grasp]
+        if n_held:
+            # one gait at least precedes any target grasp (they are not eligible)
+            h[n_base + n_temp : n_base + n_temp + n_held] = angle_between(q_s[None], q_g)[0] + (
+                np.maximum(gait_h[held_rows], self.params.gait_cost)
+            )
         super_source = -1
         if len(sources) > 1:
             # One super-source (edges of cost 0) so that every start grasp keeps its own h.
-            super_source = n_base + n_temp
+            super_source = n_base + n_temp + n_held
             add_edges(np.full(len(sources), super_source), sources, np.zeros(len(sources)))
             h[super_source] = h[sources].min()
             node_grasp[super_source] = -1
@@ -570,6 +601,9 @@ class Planner:
         node_orient_key = self._node_array("orient", self._node_orient64, n_total, reuse_buffers)
         node_orient_key[n_base : n_base + n_temp] = M + temp_layer
         node_orient_key[n_base + n_temp :] = M + T
+        # the grasp in hand and the re-grasp's intermediates are at the start (layer 0):
+        # their edges are gaits
+        node_orient_key[n_base + n_temp : n_base + n_temp + n_held] = M
         quats = self.oset.quaternions
 
         def node_quat(node: int) -> np.ndarray:
@@ -588,6 +622,80 @@ class Planner:
             target_cost=np.concatenate(target_cost),
         )
         return _Query(qg, node_quat, node_grasp, node_orient_key, super_source, tails)
+
+    def _regrasp_edges(self, held_row: int, R: np.ndarray, start_rows: np.ndarray):
+        """Finger gaits at ``R`` from an ineligible grasp in hand to eligible grasps.
+
+        The grasp in hand ``H`` has probes that lost their access (or collide): *bad*. One
+        gait: the idle probe attaches where the two good probes and it make an eligible
+        grasp, and the bad one detaches. Two gaits: first the idle probe attaches and a
+        *good* probe detaches (the intermediate keeps the bad probe where it is, so it is
+        no eligible grasp, but each new contact is accessible, its cone clear of the three
+        others, the three force closure and able to hold the detaching probe's pull-off),
+        then the one-gait case from there. The gait test of :mod:`transitions` checks the
+        attaching probe against the detaching one on separation tables of every contact
+        pair (the bad probe's contact is inaccessible, so the eligible layer's tables mark
+        it blocked).
+
+        Returns
+        -------
+        held_rows : ndarray of int64, shape (h,)
+            Catalogue rows of ``H`` (first) and of the intermediates.
+        src, dst : ndarray of int64, shape (E,)
+            Edges: ``src`` indexes ``held_rows``; ``dst`` < len(start_rows) indexes
+            ``start_rows``, else ``len(start_rows) + i`` is ``held_rows[i]``.
+        """
+        cell, cat = self.cell, self.catalogue
+        n, n_s = cell.n_contacts, len(start_rows)
+        acc = eligibility.accessible_contacts(cell, R[None])[0]  # (4, n)
+        free_all = eligibility.cones_free_static(cell, R[None])  # (1, 6, n, n)
+        held = cat.contacts[held_row].astype(np.int64)  # (4,) ids, 0 = idle
+        engaged = [k for k in range(4) if held[k]]
+        (idle,) = [k for k in range(4) if not held[k]]
+
+        def clear(ka: int, ca: int, kb: int, cb: int) -> bool:
+            a, b = (ka, kb) if ka < kb else (kb, ka)
+            ia, ib = (ca, cb) if ka < kb else (cb, ca)
+            return bool(free_all[0, PAIR_CODE[a, b], ia - 1, ib - 1])
+
+        bad = {k for k in engaged if not acc[k, held[k] - 1]}
+        bad |= {
+            k
+            for k in engaged
+            for j in engaged
+            if j != k and not clear(k, int(held[k]), j, int(held[j]))
+        }
+        # Intermediates: idle probe at c, a good probe g detaches.
+        middle = []
+        for g in (k for k in engaged if k not in bad):
+            for c in range(1, n + 1):
+                if c in held or not acc[idle, c - 1]:
+                    continue
+                if not all(clear(idle, c, k, int(held[k])) for k in engaged):
+                    continue
+                grasp = held.copy()
+                grasp[g], grasp[idle] = 0, c
+                row = int(cat.find(grasp[None])[0])
+                if row < 0:
+                    continue
+                if cell.pulloff is not None and not cell.pulloff[cat.triple[row], held[g] - 1]:
+                    continue
+                middle.append(row)
+        held_rows = np.array([held_row, *middle], dtype=np.int64)
+        both = np.r_[start_rows, held_rows]
+        g_src, g_dst = transitions.gait_pairs(
+            cell, cat, np.zeros(len(both), dtype=np.int64), both, free_all
+        )
+        # into the eligible layer from any held node
+        keep = (g_src >= n_s) & (g_dst < n_s)
+        src, dst = g_src[keep] - n_s, g_dst[keep]
+        # and the first gaits, grasp in hand → intermediates (checked above)
+        first = np.arange(1, len(held_rows))
+        # only intermediates that lead on to an eligible grasp are worth a node
+        useful = np.isin(first, src)
+        src = np.r_[np.zeros(int(useful.sum()), dtype=np.int64), src]
+        dst = np.r_[n_s + first[useful], dst]
+        return held_rows, src, dst
 
     # ----------------------------------------------------------------------------------
 

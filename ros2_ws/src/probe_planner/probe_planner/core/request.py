@@ -31,6 +31,13 @@ class PlanRequest:
         planner choose.
     time_limit : float or None
         Search time limit [s].
+    regrasp : bool
+        ``start_grasp`` is the grasp in hand: when it is not eligible at the start
+        orientation (a slip turned the part under the probes), the plan begins with finger
+        gaits from it to an eligible grasp there — the probe that lost its access (or
+        collides) detaches while the idle one attaches, after one good probe has moved
+        first if needed — and goes on from that grasp. False: an ineligible start grasp is
+        refused (``INELIGIBLE_GRASP``).
     """
 
     start_orientation: tuple[float, float, float, float]
@@ -39,6 +46,7 @@ class PlanRequest:
     goal_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     start_grasp: tuple[int, int, int, int] | None = None
     time_limit: float | None = None
+    regrasp: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(
