@@ -756,7 +756,8 @@ class LiveCell:
         if name == "planner":
             # The cam's graph (577 k nodes) is built before the node serves (2 min on a
             # loaded 2-core machine, longer than a goal waits for /plan), once per run.
-            base.update(cache_dir=self.cache_dir, preload="['cam']")
+            # A search of 10 s (the default limit) can take longer on such a machine.
+            base.update(cache_dir=self.cache_dir, preload="['cam']", default_time_limit=120.0)
         args = node_args(CELL_MODULES[name], namespace=self.namespace, params={**base, **params})
         proc = self.start(args)
         self.procs[name] = proc

@@ -58,7 +58,7 @@ def test_the_planner_killed_mid_goal_ends_it_with_the_reason(live_cell, tmp_path
 
     cell = live_cell
     # a 6° slip in the middle of step 1 needs a replan, after the planner is gone
-    _start(cell, tmp_path, plan_timeout_s=6.0, driver={"inject_slips": "1:0.5:6", "seed": 3})
+    _start(cell, tmp_path, plan_timeout_s=30.0, driver={"inject_slips": "1:0.5:6", "seed": 3})
     feedback: list = []
     handle = cell.send(cell.goal(), feedback)
     assert handle.accepted
@@ -68,7 +68,7 @@ def test_the_planner_killed_mid_goal_ends_it_with_the_reason(live_cell, tmp_path
     status, result = cell.result(handle, 120)
     _report("planner killed", killed, result)
     assert status == GoalStatus.STATUS_ABORTED, (result.reason, cell.logs())
-    assert result.reason == "no plan from the measured orientation: /plan did not answer in 6 s"
+    assert result.reason == "no plan from the measured orientation: /plan did not answer in 30 s"
     assert result.replans == 1
     events = _events(cell, tmp_path / "run.mcap")
     assert [e["event"] for e in events if e["event"] != "result"][-2:] == ["goal", "replan"]
