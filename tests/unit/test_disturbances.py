@@ -174,9 +174,7 @@ def test_an_injected_slip_turns_the_part_about_the_contact_normal(cam_driver_pla
     assert math.degrees((goal.inv() * end).magnitude()) == pytest.approx(5.0, abs=1e-6)
 
 
-def test_a_slip_turns_the_part_about_the_slipping_contact_which_stays_put(
-    cam_driver_plan, stages
-):
+def test_a_slip_turns_the_part_about_the_slipping_contact_which_stays_put(cam_driver_plan, stages):
     plan = cam_driver_plan
     profile = DisturbanceProfile(name="inject", scheduled_slips=("1:0.5:8",))
     _, ticks = _run(plan, stages, Disturbances(profile, np.random.default_rng(0)))
@@ -187,14 +185,14 @@ def test_a_slip_turns_the_part_about_the_slipping_contact_which_stays_put(
     sample = ticks[fired].sample
     nominal_center = plan.steps[0].position_before
     # the contact (on the part) is still at the probe's tip: the part turned about it ...
-    true_point = sample.object_position + Rotation.from_quat(sample.object_orientation).apply(
-        point
-    )
+    true_point = sample.object_position + Rotation.from_quat(sample.object_orientation).apply(point)
     assert np.linalg.norm(true_point - sample.tips_world[k]) < 1e-6
     # ... so its centre moved, by about |p| · angle (a chord of the turn about the contact)
     moved = float(np.linalg.norm(sample.object_position - nominal_center))
-    chord = 2 * float(np.linalg.norm(np.cross(event.axis_object, point))) * math.sin(
-        abs(event.angle) / 2
+    chord = (
+        2
+        * float(np.linalg.norm(np.cross(event.axis_object, point)))
+        * math.sin(abs(event.angle) / 2)
     )
     assert moved == pytest.approx(chord, rel=1e-6) and moved > 1.0
 
