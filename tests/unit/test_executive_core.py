@@ -148,6 +148,27 @@ def test_a_silent_or_restarted_driver_ends_the_goal_and_nothing_is_held(cam_driv
     assert exe.held_after is None
 
 
+def test_a_plan_being_checked_waits_on_the_heartbeat_then_times_out(cam_driver_plan):
+    plan = cam_driver_plan
+    exe = Executive(GOAL, ExecutiveSettings(status_timeout=3.0, plan_timeout=20.0))
+    exe.on_time(0.0)
+    exe.start()
+    exe.on_plan(plan)
+    idle = Status(int(ExecutionState.IDLE), "", -1, 0, 0, 0, "started: idle", 1)
+    for t in range(1, 20):  # the driver's idle heartbeat while it checks the plan
+        assert exe.on_time(float(t)) == []
+        exe.on_status(idle)
+    (finish,) = exe.on_time(20.5)
+    assert finish.result.reason.startswith(f"the driver did not start plan {plan.plan_id!r}")
+    # without the heartbeat, the status timeout
+    exe = Executive(GOAL, ExecutiveSettings(status_timeout=3.0, plan_timeout=20.0))
+    exe.on_time(0.0)
+    exe.start()
+    exe.on_plan(plan)
+    (finish,) = exe.on_time(3.5)
+    assert "on /execution_status for 3.5 s" in finish.result.reason
+
+
 def test_an_unanswered_plan_request_times_out():
     exe = Executive(GOAL, ExecutiveSettings(plan_timeout=5.0))
     exe.on_time(100.0)

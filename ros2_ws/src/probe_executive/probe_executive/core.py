@@ -375,6 +375,7 @@ class Executive:
         self._now: float | None = None
         self._since: float | None = None  # when the current phase began [s]
         self._last_status_s = -math.inf  # of the running plan
+        self._last_any_status_s = -math.inf  # of any plan (the driver's heartbeat)
         self._last_measurement_s = -math.inf
         self._measuring_since: float | None = None  # the plan's first step began
         self._abort_reason = ""  # a stop that ends the goal FAILED with this reason
@@ -430,6 +431,8 @@ class Executive:
     def on_status(self, status: Status) -> list:
         """A status of the driver (others' plans are ignored)."""
         run = self._run
+        if self._now is not None:
+            self._last_any_status_s = self._now
         if (
             self.phase in (Phase.EXECUTING, Phase.STOPPING)
             and status.state == ExecutionState.IDLE
@@ -557,8 +560,10 @@ class Executive:
     def on_time(self, now_s: float) -> list:
         """The caller's clock [s] (monotonic): ends a goal whose inputs stopped coming.
 
-        ``/plan`` silent for ``plan_timeout``; no status of the running plan for
-        ``status_timeout`` (the driver is gone: nothing is known to be held); no
+        ``/plan`` silent for ``plan_timeout``; a plan sent but neither started nor refused
+        in ``plan_timeout``; no status at all while the driver checks a plan, or none of the
+        running plan, for ``status_timeout`` (the driver is gone: nothing is known to be
+        held); no
         measurement for ``measurement_timeout`` once the plan's first step began or while
         its end is measured (the camera is gone: the plan is stopped and the goal fails,
         or with ``open_loop`` it runs on and succeeds unverified). Call it before every
@@ -571,8 +576,19 @@ class Executive:
         waited = now_s - self._since
         if self.phase == Phase.PLANNING and waited > s.plan_timeout:
             return self.on_plan(None, f"/plan did not answer in {s.plan_timeout:g} s")
+        if self.phase == Phase.STARTING and waited > s.plan_timeout:
+            # the driver is alive (its heartbeat) but never started nor refused the plan
+            self.held = None
+            return self._finish(
+                Outcome.FAILED,
+                f"the driver did not start plan {self._run.plan.plan_id!r} in "
+                f"{s.plan_timeout:g} s (nothing is known to be held)",
+            )
         if self.phase in (Phase.STARTING, Phase.EXECUTING, Phase.STOPPING):
-            silent = now_s - max(self._since, self._last_status_s)
+            # While the driver checks a plan it sends only its idle heartbeat; once the plan
+            # runs, a status of it every control tick.
+            heard = self._last_any_status_s if self.phase == Phase.STARTING else self._last_status_s
+            silent = now_s - max(self._since, heard)
             if silent > s.status_timeout:
                 self.held = None
                 return self._finish(
