@@ -117,12 +117,12 @@ def test_units_of_a_mesh_file(cache, tmp_path, capsys):
 
 
 def test_an_internal_error_is_one_line_without_a_traceback(cache, capsys, monkeypatch):
-    from probe_planner.cli import plan as cli
+    from probe_planner.core.planner import Planner
 
     def broken(*_args, **_kwargs):
         raise RuntimeError("forced by the test")
 
-    monkeypatch.setattr(cli.Planner, "plan", broken)
+    monkeypatch.setattr(Planner, "plan", broken)
     code = main(["--object", "cam", "--goal", GOAL, "--generations", "1", "--cache-dir", cache])
     err = capsys.readouterr().err
     assert code == 1 and "Traceback" not in err

@@ -14,7 +14,8 @@ import trimesh
 
 from probe_planner.core.contacts import sample_contacts
 from probe_planner.core.errors import InvalidRequestError, MeshError
-from probe_planner.core.mesh import ObjectModel, load_object, scale_from_units
+from probe_planner.core.intake import scale_from_units
+from probe_planner.core.mesh import ObjectModel, load_object
 from probe_planner.core.objects import bundled_object_names, bundled_object_path
 
 

@@ -249,3 +249,10 @@ def test_docs_images_exist_and_are_small(name):
     path = REPO / "docs" / "img" / f"{name}.png"
     assert path.is_file()
     assert path.stat().st_size < 150_000
+
+
+def test_the_bundled_names_known_before_loading_are_the_generators():
+    """intake.BUNDLED_OBJECTS (what --help lists without trimesh) names every generator."""
+    from probe_planner.core.intake import BUNDLED_OBJECTS
+
+    assert BUNDLED_OBJECTS == tuple(sorted(GENERATORS)) == bundled_object_names()

@@ -68,7 +68,7 @@ from probe_common.rotations import checked_quaternion
 from probe_common.steps import StepKind
 from probe_planner.core.diagnosis import NoPathDiagnosis
 from probe_planner.core.errors import ConfigError, InvalidRequestError
-from probe_planner.core.mesh import UNITS
+from probe_planner.core.intake import UNITS
 from probe_planner.core.params import SAMPLINGS, PlannerParams
 from probe_planner.core.plan import (
     GaitStep,
@@ -143,7 +143,7 @@ class PlanOverrides:
     include_json : bool
         Fill ``plan_json`` of the plan message (probe-plan/1 JSON).
     units : str or None
-        Length unit of a user mesh file (a key of ``core.mesh.UNITS``).
+        Length unit of a user mesh file (a key of ``core.intake.UNITS``).
     body : int or None
         Which body (1 = largest) of a mesh file holding several.
     """

@@ -19,7 +19,8 @@ from collections.abc import Callable
 
 from probe_common.probes import ProbeSet
 from probe_planner.core.errors import MeshError, UnknownObjectError
-from probe_planner.core.mesh import ObjectModel, scale_from_units
+from probe_planner.core.intake import scale_from_units
+from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.objects import resolve_object
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.planner import Planner
@@ -117,7 +118,7 @@ class PlannerPool:
         object_name : str
             A bundled object's name or a path relative to ``settings.objects_dir``.
         units : str or None
-            Length unit of a mesh file (a key of ``core.mesh.UNITS``); None: the node's
+            Length unit of a mesh file (a key of ``core.intake.UNITS``); None: the node's
             ``default_units``.
         body : int or None
             Which body (1 = largest) of a file holding several.

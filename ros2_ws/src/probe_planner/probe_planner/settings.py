@@ -19,7 +19,8 @@ from pathlib import Path
 from probe_common.validators import is_integer
 from probe_planner.core.errors import ConfigError
 from probe_planner.core.graph_cache import default_cache_dir
-from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES, EXTENT_RANGE, UNITS
+from probe_planner.core.intake import EXTENT_RANGE, UNITS
+from probe_planner.core.mesh import DEFAULT_MAX_BYTES, DEFAULT_MAX_FACES
 from probe_planner.core.params import SAMPLINGS, PlannerParams
 
 #: ``Plan.srv`` adhesion strings (and the ``default_adhesion`` parameter's) and the
@@ -99,7 +100,7 @@ class PlannerSettings:
         own caps (``core.mesh.DEFAULT_MAX_BYTES``/``DEFAULT_MAX_FACES``), which bound the
         work of reading a file before these are checked.
     default_units : str
-        Length unit of user mesh files when a request gives none (``core.mesh.UNITS``).
+        Length unit of user mesh files when a request gives none (``core.intake.UNITS``).
     extent_range : (float, float)
         Plausible largest side of a part [µm]; meshes outside it are refused.
     """

@@ -27,11 +27,10 @@ import re
 import sys
 from pathlib import Path
 
-from probe_common.rotations import HAND_TYPED_TOLERANCE, checked_quaternion
+# Only light modules at import time: ``--help`` must answer without the mesh stack
+# (trimesh, scipy); what reads or checks values imports the rest when it runs.
 from probe_planner.core.errors import UnknownObjectError
-from probe_planner.core.graph_cache import default_cache_dir
-from probe_planner.core.mesh import EXTENT_RANGE, UNITS, scale_from_units
-from probe_planner.core.objects import bundled_object_names, resolve_object
+from probe_planner.core.intake import BUNDLED_OBJECTS, EXTENT_RANGE, UNITS, scale_from_units
 from probe_planner.core.params import PlannerParams
 
 # A word that starts like a negative number (``-0.4,...``, ``-.5``, ``-1e-3``, ``-inf``):
@@ -117,6 +116,8 @@ def quaternion_arg(text: str) -> tuple[float, float, float, float]:
         Not 4 finite numbers, the zero quaternion, or a norm further from 1.
     """
     q = floats_arg(text, 4, "a quaternion x,y,z,w")
+    from probe_common.rotations import HAND_TYPED_TOLERANCE, checked_quaternion
+
     return checked_quaternion(
         q, f"quaternion {text}", tolerance=HAND_TYPED_TOLERANCE, error=argparse.ArgumentTypeError
     )
@@ -194,7 +195,7 @@ def add_object_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--object",
         required=True,
-        help=f"bundled object ({', '.join(bundled_object_names())}) or mesh path",
+        help=f"bundled object ({', '.join(BUNDLED_OBJECTS)}) or mesh path",
     )
     add_mesh_arguments(p)
     p.add_argument(
@@ -207,19 +208,21 @@ def add_object_arguments(p: argparse.ArgumentParser) -> None:
 def load_object_from_args(args: argparse.Namespace):
     """The part of :func:`add_object_arguments`: a bundled name, or a mesh file path (the
     local operator may name any file). Raises UnknownObjectError or MeshError."""
+    from probe_planner.core.objects import resolve_object
+
     text = args.object
     read = {
         "scale": scale_from_units(args.units),
         "body": args.body,
         "extent_range": None if args.no_size_check else EXTENT_RANGE,
     }
-    if text in bundled_object_names():
+    if text in BUNDLED_OBJECTS:
         # Bundled objects are drawn in µm whatever --units says (resolve_object).
         return resolve_object(text, **read)
     path = Path(text)
     if not path.is_file():
         raise UnknownObjectError(
-            f"{text!r} is neither a bundled object ({', '.join(bundled_object_names())}) "
+            f"{text!r} is neither a bundled object ({', '.join(BUNDLED_OBJECTS)}) "
             "nor an existing mesh file"
         )
     return resolve_object(path.name, objects_dir=path.parent, **read)
@@ -244,4 +247,6 @@ def add_graph_arguments(p: argparse.ArgumentParser) -> None:
 
 def cache_dir_from_args(args: argparse.Namespace) -> Path | None:
     """The cache directory :func:`add_graph_arguments` selected (None: no cache)."""
+    from probe_planner.core.graph_cache import default_cache_dir
+
     return None if args.no_cache else (args.cache_dir or default_cache_dir())

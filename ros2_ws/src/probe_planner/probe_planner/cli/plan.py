@@ -19,7 +19,6 @@ import math
 import sys
 from pathlib import Path
 
-from probe_common.probes import default_probe_set, load_probe_set
 from probe_planner.cli.args import (
     ArgumentParser,
     add_graph_arguments,
@@ -28,7 +27,6 @@ from probe_planner.cli.args import (
     cache_dir_from_args,
     load_object_from_args,
 )
-from probe_planner.core.diagnosis import no_plan_to_json
 from probe_planner.core.errors import (
     InvalidRequestError,
     NoPathError,
@@ -36,9 +34,9 @@ from probe_planner.core.errors import (
     PlanningTimeoutError,
 )
 from probe_planner.core.params import PlannerParams
-from probe_planner.core.plan import plan_to_json
-from probe_planner.core.planner import Planner
-from probe_planner.core.request import PlanRequest
+
+# The planning stack (numpy, scipy, trimesh, numba) is imported by main() once the
+# arguments are read: `probe-plan --help` and a bad argument answer without it.
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,6 +96,11 @@ def _write(path: Path, text: str, what: str) -> bool:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from probe_common.probes import default_probe_set, load_probe_set
+    from probe_planner.core.diagnosis import no_plan_to_json
+    from probe_planner.core.plan import plan_to_json
+    from probe_planner.core.planner import Planner
+    from probe_planner.core.request import PlanRequest
 
     def progress(line: str) -> None:
         if not args.quiet:

@@ -40,30 +40,14 @@ from scipy.sparse.csgraph import connected_components
 
 from probe_common.validators import is_integer
 from probe_planner.core.errors import InvalidRequestError, MeshError
+from probe_planner.core.intake import EXTENT_RANGE, MESH_EXTENSIONS, UNITS
 from probe_planner.core.mesh_repair import close_surface, count_open_edges
-
-#: File extensions :func:`load_object` accepts (lower case, with the dot).
-MESH_EXTENSIONS = (".stl", ".obj", ".ply")
 
 #: Default cap on the mesh file size [bytes].
 DEFAULT_MAX_BYTES = 50_000_000
 
 #: Default cap on the number of triangles.
 DEFAULT_MAX_FACES = 500_000
-
-#: Length units a mesh file may be drawn in, and their length in µm.
-UNITS: dict[str, float] = {
-    "nm": 1e-3,
-    "um": 1.0,
-    "mm": 1e3,
-    "cm": 1e4,
-    "m": 1e6,
-    "in": 25_400.0,
-}
-
-#: Largest side of a part [µm] that the cell plausibly handles (min, max): smaller or
-#: larger parts are refused with a hint at the units (a CAD part in mm read as µm).
-EXTENT_RANGE = (20.0, 5000.0)
 
 #: Largest accepted |coordinate| after scaling [µm] (1 km): beyond it float products overflow.
 MAX_COORDINATE = 1e9
@@ -79,24 +63,6 @@ _MAX_NESTING_PIECES = 64
 
 # Longest text of a parser's exception echoed in a message [characters].
 _MAX_CAUSE = 200
-
-
-def scale_from_units(units: str | None) -> float:
-    """Factor from a file's length unit to µm (``None`` or ``""``: µm, factor 1).
-
-    Raises
-    ------
-    InvalidRequestError
-        An unknown unit (the message lists the known ones).
-    """
-    if units is None or units == "":
-        return 1.0
-    key = "um" if units in ("µm", "μm") else units
-    if key not in UNITS:
-        raise InvalidRequestError(
-            f"units must be one of {', '.join(UNITS)} (the mesh file's length unit), got {units!r}"
-        )
-    return UNITS[key]
 
 
 #: How messages name the units of :data:`UNITS`.

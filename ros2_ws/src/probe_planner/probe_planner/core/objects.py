@@ -37,7 +37,8 @@ from shapely.geometry import box
 from shapely.ops import unary_union
 
 from probe_planner.core.errors import MeshError, UnknownObjectError
-from probe_planner.core.mesh import EXTENT_RANGE, MESH_EXTENSIONS, ObjectModel, load_object
+from probe_planner.core.intake import BUNDLED_OBJECTS, EXTENT_RANGE, MESH_EXTENSIONS
+from probe_planner.core.mesh import ObjectModel, load_object
 from probe_planner.core.solids import (
     QUAD_SEGS,
     difference,
@@ -123,7 +124,7 @@ GENERATORS: dict[str, Callable[[], trimesh.Trimesh]] = {
 
 def bundled_object_names() -> tuple[str, ...]:
     """Names of the bundled objects, e.g. ``("bracket", "cam", "lpart")`` (sorted)."""
-    return tuple(sorted(GENERATORS))
+    return BUNDLED_OBJECTS
 
 
 def bundled_object_path(name: str) -> pathlib.Path:
