@@ -347,3 +347,94 @@ def test_no_path_is_retried_with_a_wider_join_and_optimal_there(ico_planner, pla
         best, _ = dijkstra_reference(query.graph)
         assert plan.stats["search_cost"] == pytest.approx(best, abs=1e-9)
     assert rescued >= 1, "no pair needed the wider join: the test shows nothing"
+
+
+def test_lazy_join_gives_the_checked_join_answer(planner, monkeypatch):
+    """Planner.plan checks only the join rotations of the path it finds; the answer is the
+    one of the fully checked query graph, and when a check fails it falls back to it."""
+    from probe_planner.core.search import astar
+
+    requests = list(_random_requests(seed=11, n=6))
+    lazy = {}
+    for i, req in enumerate(requests):
+        try:
+            plan = planner.plan(req)
+        except NoPathError:
+            with pytest.raises(NoPathError):
+                astar(planner.build_query(req, connect_k=planner.connect_k_retry).graph)
+            continue
+        assert plan.stats["join_check"] == "lazy"
+        checked = astar(planner.build_query(req, connect_k=plan.stats["connect_k"]).graph)
+        assert plan.cost_total == pytest.approx(checked.cost, abs=1e-9)
+        lazy[i] = plan
+    assert len(lazy) >= 3
+    # A failed check of the path's join rotations: the whole join is checked and searched.
+    monkeypatch.setattr(Planner, "_path_join_ok", lambda self, query, path: False)
+    for i, plan in lazy.items():
+        again = planner.plan(requests[i])
+        assert again.stats["join_check"] == "checked after a failed check"
+        assert again.cost_total == pytest.approx(plan.cost_total, abs=1e-9)
+
+
+def test_path_join_check_is_the_rotation_check(planner):
+    """The two join rotations a lazy path uses are checked exactly as the fully checked
+    query graph checks them: a candidate edge or target passes iff the checked graph has it."""
+    req = next(r for r in _random_requests(seed=5, n=20) if _plans(planner, r))
+    lazy = planner.build_query(req, check_join=False)
+    checked = planner.build_query(req)
+    n_base = planner.graph.n_nodes
+    assert lazy.unchecked is not None and checked.unchecked is None
+
+    def join_edges(q):
+        qg = q.graph
+        rows = np.repeat(np.arange(len(qg.h_tail)), np.diff(qg.tail_indptr)) + n_base
+        into = qg.tail_indices < n_base
+        return list(zip(rows[into].tolist(), qg.tail_indices[into].tolist(), strict=True))
+
+    edges, edges_ok = join_edges(lazy), set(join_edges(checked))
+    targets, targets_ok = lazy.graph.targets.tolist(), set(checked.graph.targets.tolist())
+    assert edges_ok <= set(edges) and targets_ok <= set(targets)
+    # Only a path's first base node and its last node matter: paths made by hand, with a
+    # feasible rotation at the other end; every infeasible candidate (they are rare) and
+    # a sample of the others.
+    u_ok, v_ok = next(iter(sorted(edges_ok)))
+    t_ok = min(targets_ok)
+    rng = np.random.default_rng(0)
+
+    def picked(items, good):
+        bad = [x for x in items if x not in good][:30]
+        return bad + [items[i] for i in rng.choice(len(items), min(30, len(items)), False)]
+
+    for u, v in picked(edges, edges_ok):
+        assert planner._path_join_ok(lazy, (u, v, t_ok)) == ((u, v) in edges_ok)
+    for t in picked(targets, targets_ok):
+        assert planner._path_join_ok(lazy, (u_ok, v_ok, t)) == (t in targets_ok)
+
+
+def _plans(planner, req) -> bool:
+    try:
+        planner.plan(req)
+    except NoPathError:
+        return False
+    return True
+
+
+def test_factored_heuristic_equals_the_explicit_one(planner):
+    """h of every base node, as the kernel evaluates it, equals the gait-count heuristic
+    computed over the whole catalogue (max_shared_assignments)."""
+    from probe_common.rotations import angle_between
+    from probe_planner.core.grasp_catalogue import max_shared_assignments
+
+    req = next(r for r in _random_requests(seed=2, n=20) if _plans(planner, r))
+    query = planner.build_query(req)
+    qg, g = query.graph, planner.graph
+    rows = np.unique(query.node_grasp[qg.targets])
+    shared = max_shared_assignments(planner.catalogue, rows, planner.cell.n_contacts)
+    h_orient = angle_between(planner.oset.quaternions, np.asarray(req.goal_orientation))
+    expected = h_orient[g.node_orient] + planner.params.gait_cost * (3 - shared[g.node_grasp])
+    np.testing.assert_array_equal(qg.h[: g.n_nodes], expected)
+    # The tail: the start layer's own gait term at the start orientation.
+    start = angle_between(np.asarray(req.start_orientation)[None], req.goal_orientation)[0]
+    n_s = len(query.temp_grasp)
+    tail = start + planner.params.gait_cost * (3 - shared[query.temp_grasp])
+    np.testing.assert_array_equal(qg.h[g.n_nodes : g.n_nodes + n_s], tail)

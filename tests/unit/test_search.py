@@ -156,3 +156,82 @@ def test_a_reused_workspace_gives_the_same_answers_and_is_restored():
     g, pred, closed, terminal = ws.node_state(1)
     assert np.isinf(g).all() and (pred == -1).all() and not closed.any()
     assert np.isinf(terminal).all()
+
+
+def _joined_query(rng: np.random.Generator):
+    """A random base graph, a tail of 5 nodes with edges into it, and the factored
+    heuristic (orientations and grasps drawn at random, target grasps among them)."""
+    from probe_planner.core.grasp_catalogue import assignment_tables
+    from probe_planner.core.search import GraphHeuristic, JoinedQuery
+
+    base_q = _random_query(rng, n=300)
+    n_base, n_tail = 300, 5
+    M, G, n_c = 7, 40, 6
+    keys = np.sort(rng.choice(4 * n_c, size=(G, 3)), axis=1).astype(np.int64)
+    node_orient = rng.integers(0, M, n_base).astype(np.int32)
+    node_grasp = rng.integers(0, G, n_base).astype(np.int32)
+    one, two, tgt = assignment_tables(keys, rng.choice(G, 4, replace=False), n_c)
+    # h_orient ≥ 0 and small against the costs: the test checks equal costs, not optimality
+    # of a consistent heuristic, so the answer is compared with Dijkstra on the same graph.
+    heuristic = GraphHeuristic(
+        h_orient=np.zeros(M),
+        node_orient=node_orient,
+        node_grasp=node_grasp,
+        gait_cost=0.0,
+        keys=keys,
+        one=one,
+        two=two,
+        target_grasp=tgt,
+    )
+    src = np.repeat(np.arange(n_tail), 4)
+    dst = rng.integers(0, n_base + n_tail, size=len(src))
+    key = np.unique(src * (n_base + n_tail) + dst)
+    src, dst = np.divmod(key, n_base + n_tail)
+    counts = np.bincount(src, minlength=n_tail)
+    a = base_q.adjacency
+    q = JoinedQuery(
+        base=a,
+        base_edge_src=base_q.edge_src,
+        tail_indptr=np.concatenate([[0], np.cumsum(counts)]).astype(a.indptr.dtype),
+        tail_indices=dst.astype(a.indices.dtype),
+        tail_data=rng.uniform(0.0, 3.0, len(dst)),
+        h_tail=np.zeros(n_tail),
+        heuristic=heuristic,
+        sources=np.array([n_base]),
+        targets=base_q.targets,
+        target_cost=base_q.target_cost,
+    )
+    return q
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_joined_query_searched_in_place_equals_its_explicit_graph(seed):
+    """The kernel over base + tail (factored h) answers as Dijkstra and as the kernel over
+    the materialised arrays."""
+    q = _joined_query(np.random.default_rng(seed))
+    assert q.adjacency.shape == (q.n_nodes, q.n_nodes)
+    assert len(q.edge_src) == q.adjacency.nnz and len(q.h) == q.n_nodes
+    try:
+        ref, _ = dijkstra_reference(q)
+    except NoPathError:
+        with pytest.raises(NoPathError):
+            astar(q)
+        return
+    in_place = astar(q)
+    explicit = astar(q.explicit())
+    assert in_place.cost == pytest.approx(ref, abs=1e-9)
+    assert explicit.cost == pytest.approx(ref, abs=1e-9)
+    assert in_place.path == explicit.path and in_place.path[0] == q.n_base
+
+
+def test_factored_heuristic_values_follow_the_shared_assignments():
+    """GraphHeuristic.values: h_orient of the node's orientation + g_g · (3 − s)."""
+    from probe_planner.core.grasp_catalogue import shared_from_tables
+
+    q = _joined_query(np.random.default_rng(0))
+    hz = q.heuristic
+    hz = type(hz)(**{**hz.__dict__, "h_orient": np.arange(7.0), "gait_cost": np.pi})
+    shared = shared_from_tables(hz.keys, hz.one, hz.two, hz.target_grasp)
+    assert set(np.unique(shared)) >= {1, 3}
+    expected = np.arange(7.0)[hz.node_orient] + np.pi * (3 - shared[hz.node_grasp])
+    np.testing.assert_array_equal(hz.values(), expected)

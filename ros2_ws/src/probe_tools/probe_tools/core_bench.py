@@ -273,7 +273,7 @@ def run_queries(
         problems = []
         t0 = time.perf_counter()
         try:
-            query = planner.build_query(req, reuse_buffers=True, connect_k=connect_k).graph
+            query = planner.build_query(req, connect_k=connect_k).graph
         except NoPathError:
             query = None  # no start layer or no eligible grasp: the plan said NO_PATH too
         qb_s = time.perf_counter() - t0

@@ -98,9 +98,7 @@ class Planner(Protocol):
 
     def eligible_at(self, quat: np.ndarray) -> np.ndarray: ...
 
-    def build_query(
-        self, request: PlanRequest, *, reuse_buffers: bool = ..., connect_k: int | None = ...
-    ) -> Any: ...
+    def build_query(self, request: PlanRequest, *, connect_k: int | None = ...) -> Any: ...
 
 
 @dataclass(frozen=True)
@@ -302,7 +300,7 @@ def diagnose(planner: Planner, request: PlanRequest, error: NoPathError) -> NoPa
         )
 
     k = max(planner.connect_k, planner.connect_k_retry)
-    query = planner.build_query(request, reuse_buffers=True, connect_k=k)
+    query = planner.build_query(request, connect_k=k)
     qg = query.graph
     (source,) = qg.sources
     reached = breadth_first_order(

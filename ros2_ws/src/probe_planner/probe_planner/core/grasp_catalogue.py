@@ -124,6 +124,79 @@ def make_grasp_catalogue(table: stability_tables.StabilityTable) -> GraspCatalog
     )
 
 
+#: The three pairs of a grasp's assignments (in increasing probe order).
+_COMBOS = ((0, 1), (0, 2), (1, 2))
+
+
+def assignment_keys(cat: GraspCatalogue, n_contacts: int) -> np.ndarray:
+    """One id per (probe, contact) assignment of every grasp: ``probe · n_c + contact``.
+
+    Returns
+    -------
+    ndarray of int64, shape (G, 3), C-contiguous
+        In the grasp's own (increasing probe) order.
+    """
+    return np.ascontiguousarray(cat.active * n_contacts + cat.active_contacts, dtype=np.int64)
+
+
+def assignment_tables(
+    keys: np.ndarray, rows: np.ndarray, n_contacts: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Lookup tables of the assignments that the grasps ``rows`` hold.
+
+    Parameters
+    ----------
+    keys : ndarray of int64, shape (G, 3)
+        From :func:`assignment_keys`.
+    rows : ndarray of int
+        Catalogue rows of the grasps to compare with (e.g. every grasp that can end a plan).
+
+    Returns
+    -------
+    one : ndarray of bool, shape (W,), W = 4 · n_c
+        Assignments held by one of ``rows``.
+    two : ndarray of bool, shape (W · W,)
+        Pairs ``a · W + b`` of assignments held together (a's probe < b's).
+    target : ndarray of bool, shape (G,)
+        The rows themselves.
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    width = N_PROBES * n_contacts
+    one = np.zeros(width, dtype=bool)
+    two = np.zeros(width * width, dtype=bool)
+    target = np.zeros(len(keys), dtype=bool)
+    if len(rows):
+        one[keys[rows].ravel()] = True
+        for u, v in _COMBOS:
+            two[keys[rows, u] * width + keys[rows, v]] = True
+        target[rows] = True
+    return one, two, target
+
+
+def shared_from_tables(
+    keys: np.ndarray, one: np.ndarray, two: np.ndarray, target: np.ndarray
+) -> np.ndarray:
+    """``s(g)`` of every catalogue grasp from the tables of :func:`assignment_tables`:
+    3 for the rows themselves, else 2 if it holds a pair of theirs, else 1 if it holds
+    one of their assignments, else 0 (the A* kernel evaluates the same per node).
+
+    Returns
+    -------
+    ndarray of int8, shape (G,)
+    """
+    width = len(one)
+    shared = np.zeros(len(keys), dtype=np.int8)
+    if not one.any():  # no target grasp at all
+        return shared
+    shared[one[keys].any(axis=1)] = 1
+    has_two = np.zeros(len(keys), dtype=bool)
+    for u, v in _COMBOS:
+        has_two |= two[keys[:, u] * width + keys[:, v]]
+    shared[has_two] = 2
+    shared[target] = 3
+    return shared
+
+
 def max_shared_assignments(cat: GraspCatalogue, rows: np.ndarray, n_contacts: int) -> np.ndarray:
     """For every catalogue grasp, the most (probe, contact) assignments it shares with ``rows``.
 
@@ -141,23 +214,5 @@ def max_shared_assignments(cat: GraspCatalogue, rows: np.ndarray, n_contacts: in
     -------
     ndarray of int8, shape (G,), values 0..3
     """
-    rows = np.asarray(rows, dtype=np.int64)
-    width = N_PROBES * n_contacts
-    key = cat.active * n_contacts + cat.active_contacts  # (G, 3): one id per assignment
-    shared = np.zeros(len(cat), dtype=np.int8)
-    if len(rows) == 0:
-        return shared
-    one = np.zeros(width, dtype=bool)
-    one[key[rows].ravel()] = True
-    shared[one[key].any(axis=1)] = 1
-    # Pairs of assignments, keyed in the grasp's own (increasing probe) order.
-    two = np.zeros(width * width, dtype=bool)
-    combos = ((0, 1), (0, 2), (1, 2))
-    for u, v in combos:
-        two[key[rows, u] * width + key[rows, v]] = True
-    has_two = np.zeros(len(cat), dtype=bool)
-    for u, v in combos:
-        has_two |= two[key[:, u] * width + key[:, v]]
-    shared[has_two] = 2
-    shared[rows] = 3
-    return shared
+    keys = assignment_keys(cat, n_contacts)
+    return shared_from_tables(keys, *assignment_tables(keys, rows, n_contacts))

@@ -21,8 +21,8 @@ from __future__ import annotations
 import itertools
 import threading
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -43,8 +43,14 @@ from probe_planner.core.cell_model import Progress, no_progress
 from probe_planner.core.cell_spec import CellSpec
 from probe_planner.core.contacts import ContactSet, require_contacts, sample_contacts
 from probe_planner.core.errors import IneligibleGraspError, NoPathError
+from probe_planner.core.graph import ManipulationGraph
 from probe_planner.core.graph_cache import load_or_build_graph
-from probe_planner.core.grasp_catalogue import PAIR_CODE, max_shared_assignments
+from probe_planner.core.grasp_catalogue import (
+    PAIR_CODE,
+    assignment_keys,
+    assignment_tables,
+    shared_from_tables,
+)
 from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import (
@@ -55,23 +61,147 @@ from probe_planner.core.plan import (
     TranslateStep,
 )
 from probe_planner.core.request import PlanRequest
-from probe_planner.core.search import QueryGraph, SearchWorkspace, astar
+from probe_planner.core.search import GraphHeuristic, JoinedQuery, SearchWorkspace, astar
 
 #: Gait force solutions a planner keeps (each a few hundred bytes).
 _FORCE_CACHE_SIZE = 20_000
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Query:
-    """A query graph plus what is needed to turn its path back into steps."""
+    """A query graph plus what is needed to turn its path back into steps.
 
-    graph: QueryGraph
-    node_quat: Callable[[int], np.ndarray]
-    node_grasp: np.ndarray  # catalogue row of every node of the query graph
-    node_orient_key: np.ndarray  # orientation id (sampled index, or M for the start)
+    Nodes below ``n_base`` are the base graph's; the tail holds the temporary nodes
+    (node ``n_base + i`` is grasp ``temp_grasp[i]`` at temporary orientation
+    ``temp_q[temp_layer[i]]``: the start is layer 0, then the local patch, then the held
+    nodes of a re-grasp, at the start too) and the super-source.
+    """
+
+    graph: JoinedQuery
+    base_graph: ManipulationGraph
+    temp_q: np.ndarray  # (T, 4) quaternions of the temporary layers
+    temp_layer: np.ndarray  # (n_temp,) layer of each temporary node
+    temp_grasp: np.ndarray  # (n_temp,) catalogue row of each temporary node
     super_source: int  # node id of the super-source (-1 when there is none)
-    # Per target index: the temporary nodes a target's terminal move runs through.
-    target_tails: dict = field(default_factory=dict)
+    # Per target index: the temporary nodes a target's terminal move runs through
+    # (``.get(index, ())``: a dict or :class:`_PatchTails`).
+    target_tails: object = field(default_factory=dict)
+    # The join's rotations were not checked (Planner.plan checks those of its path): the
+    # start and the goal orientations as matrices, shape (3, 3) each.
+    unchecked: tuple | None = None
+
+    @property
+    def n_base(self) -> int:
+        return self.base_graph.n_nodes
+
+    def grasp_of(self, node: int) -> int:
+        """Catalogue row of a node (-1 for the super-source)."""
+        if node < self.n_base:
+            return int(self.base_graph.node_grasp[node])
+        if node == self.super_source:
+            return -1
+        return int(self.temp_grasp[node - self.n_base])
+
+    def orient_key_of(self, node: int) -> int:
+        """Orientation id of a node: its sample's index, M + layer for a temporary node
+        (M + T for the super-source)."""
+        M = self.base_graph.orientations.n_orientations
+        if node < self.n_base:
+            return int(self.base_graph.node_orient[node])
+        if node - self.n_base < len(self.temp_layer):
+            return M + int(self.temp_layer[node - self.n_base])
+        return M + len(self.temp_q)
+
+    def node_quat(self, node: int) -> np.ndarray:
+        if node < self.n_base:
+            return self.base_graph.orientations.quaternions[self.base_graph.node_orient[node]]
+        if node - self.n_base < len(self.temp_layer):
+            return self.temp_q[self.temp_layer[node - self.n_base]]
+        return self.temp_q[0]
+
+    @cached_property
+    def node_grasp(self) -> np.ndarray:
+        """Catalogue row of every node, shape (n,) (materialised on first use: O(n))."""
+        extra = [-1] if self.super_source >= 0 else []
+        g = self.base_graph.node_grasp.astype(np.int64)
+        return np.concatenate([g, np.asarray(self.temp_grasp, dtype=np.int64), extra])
+
+    @cached_property
+    def node_orient_key(self) -> np.ndarray:
+        """:meth:`orient_key_of` of every node, shape (n,) (materialised on first use)."""
+        M, T = self.base_graph.orientations.n_orientations, len(self.temp_q)
+        extra = [M + T] if self.super_source >= 0 else []
+        g = self.base_graph.node_orient.astype(np.int64)
+        return np.concatenate([g, M + np.asarray(self.temp_layer, dtype=np.int64), extra])
+
+
+def _tail_rows(src_parts, dst_parts, cost_parts, n_base: int, n_total: int, base) -> dict:
+    """CSR rows of a query's tail (every edge starts at a node ≥ n_base), each row sorted
+    by destination as the search expects (the old full-CSR order).
+
+    The (src, dst) pairs are distinct, so one sort of the combined key
+    ``(src − n_base)·n_total + dst`` orders them as a lexicographic sort would; the edge's
+    position rides in its low bits, which makes it a plain sort of int64 (start layers have
+    up to ~10⁵ gait edges: several times faster than lexsort or argsort). Returns the
+    ``tail_indptr``, ``tail_indices`` and ``tail_data`` of a
+    :class:`~probe_planner.core.search.JoinedQuery`.
+    """
+    src = np.concatenate(src_parts).astype(np.int64)
+    dst = np.concatenate(dst_parts).astype(np.int64)
+    cost = np.concatenate(cost_parts)
+    n_tail = n_total - n_base
+    key = (src - n_base) * n_total + dst
+    bits = max(len(key).bit_length(), 1)  # enough low bits for every position
+    if n_tail * n_total < 2 ** (62 - bits):
+        key <<= bits
+        key |= np.arange(len(key))
+        key.sort()
+        order = key & (2**bits - 1)
+        key >>= bits
+    else:  # pragma: no cover - beyond any graph here
+        order = np.argsort(key)
+        key = key[order]
+    row, dst = np.divmod(key, n_total)
+    index = base.indices.dtype if n_total < np.iinfo(base.indices.dtype).max else np.int64
+    counts = np.bincount(row, minlength=n_tail)
+    return {
+        "tail_indptr": np.concatenate([[0], np.cumsum(counts)]).astype(base.indptr.dtype),
+        "tail_indices": dst.astype(index),
+        "tail_data": cost[order],
+    }
+
+
+@dataclass(frozen=True, eq=False)
+class _PatchTails:
+    """The temporary nodes each patch target's terminal move runs through, read off the
+    patch's backward Dijkstra only for the target a plan ends at (``get`` as a dict's).
+
+    Attributes
+    ----------
+    first : int
+        Target index of the first patch target.
+    entries : ndarray of int64
+        Per patch target, its entry node in the patch (local id, ``node − lo``).
+    pred : ndarray of int
+        Predecessors of the backward Dijkstra (local ids; the virtual goal is ``goal``).
+    lo, goal : int
+    """
+
+    first: int
+    entries: np.ndarray
+    pred: np.ndarray
+    lo: int
+    goal: int
+
+    def get(self, index: int, default=()):
+        i = index - self.first
+        if not 0 <= i < len(self.entries):
+            return default
+        tail, v = [], int(self.entries[i])
+        while v != self.goal and v >= 0:
+            tail.append(v + self.lo)
+            v = int(self.pred[v])
+        return tuple(tail)
 
 
 class Planner:
@@ -141,7 +271,6 @@ class Planner:
         self.graph = load_or_build_graph(spec, cache_dir, progress=progress)
         self.cell = self.graph.cell
         self._lock = threading.Lock()
-        self._qbuf: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._workspace = SearchWorkspace()
         self._forces: dict[tuple, np.ndarray | None] = {}  # see _pulloff_forces
         self.oset = self.graph.orientations
@@ -150,19 +279,14 @@ class Planner:
         self._orient_start = np.searchsorted(
             self.graph.node_orient, np.arange(self.oset.n_orientations + 1)
         )
-        # Per-node arrays of a query graph are the base graph's plus a short tail (the start
-        # layer, the super-source): with reuse_buffers they live in buffers holding the
-        # base part once, so a query on millions of nodes writes only its tail (and h).
-        self._node_grasp64 = self.graph.node_grasp.astype(np.int64)
-        self._node_orient64 = self.graph.node_orient.astype(np.int64)
-        self._node_grasp64.flags.writeable = self._node_orient64.flags.writeable = False
-        self._nbuf: dict[str, np.ndarray] = {}
+        # Per graph, not per query: the assignment ids of the heuristic's gait term.
+        self._assignment_keys = assignment_keys(self.catalogue, self.cell.n_contacts)
 
     # ----------------------------------------------------------------------------------
 
     def _grasps_at(self, o: int) -> np.ndarray:
         lo, hi = self._orient_start[o], self._orient_start[o + 1]
-        return self._node_grasp64[lo:hi]
+        return self.graph.node_grasp[lo:hi].astype(np.int64)
 
     def eligible_at(self, quat: np.ndarray) -> np.ndarray:
         """Catalogue rows of the grasps eligible at an orientation ``[x, y, z, w]``."""
@@ -215,61 +339,6 @@ class Planner:
         )
         return axis, angle
 
-    def _node_array(self, key: str, base: np.ndarray | None, n_total: int, reuse: bool):
-        """A per-node array of ``n_total`` entries whose first ``n_base`` are ``base``
-        (None: left to the caller) and whose tail the caller fills; with ``reuse`` a view
-        of a planner-owned buffer, valid until the next query."""
-        n_base = self.graph.n_nodes
-        dtype = np.float64 if base is None else base.dtype
-        if not reuse:
-            out = np.empty(n_total, dtype=dtype)
-            if base is not None:
-                out[:n_base] = base
-            return out
-        buf = self._nbuf.get(key)
-        if buf is None or len(buf) < n_total:
-            buf = np.empty(n_total + 4096, dtype=dtype)
-            if base is not None:
-                buf[:n_base] = base
-            self._nbuf[key] = buf
-        return buf[:n_total]
-
-    def _augmented(self, src, dst, cost, n_total: int, reuse: bool):
-        """CSR of the base graph plus the query's rows (``src`` sorted, all ≥ n_base).
-
-        With ``reuse`` the arrays are views of buffers owned by the planner, holding a copy
-        of the base graph once and overwritten by the next query: this saves copying
-        millions of entries per query. Without it they are fresh copies.
-        """
-        g = self.graph
-        base = g.adjacency
-        n_base, nnz = g.n_nodes, base.nnz
-        k = len(src)
-        if reuse:
-            if self._qbuf is None or len(self._qbuf[0]) < nnz + k:
-                cap = nnz + 2 * k + 100_000
-                data = np.empty(cap)
-                data[:nnz] = base.data
-                ind = np.empty(cap, dtype=base.indices.dtype)
-                ind[:nnz] = base.indices
-                esrc = np.empty(cap, dtype=g.edge_src.dtype)
-                esrc[:nnz] = g.edge_src
-                self._qbuf = (data, ind, esrc)
-            data, ind, esrc = (b[: nnz + k] for b in self._qbuf)
-            data[nnz:] = cost
-            ind[nnz:] = dst
-            esrc[nnz:] = src
-        else:
-            data = np.concatenate([base.data, cost])
-            ind = np.concatenate([base.indices, dst.astype(base.indices.dtype)])
-            esrc = np.concatenate([g.edge_src, src.astype(g.edge_src.dtype)])
-        counts = np.bincount(src - n_base, minlength=n_total - n_base)
-        indptr = np.concatenate([base.indptr, base.indptr[-1] + np.cumsum(counts)])
-        adjacency = sp.csr_matrix(
-            (data, ind, indptr.astype(base.indptr.dtype)), shape=(n_total, n_total), copy=False
-        )
-        return adjacency, esrc
-
     def _patch(self, q_s: np.ndarray, q_g: np.ndarray) -> np.ndarray:
         """Orientations of the local refinement around the start and the goal, shape (P, 4).
 
@@ -288,7 +357,7 @@ class Planner:
                 out.append((Rotation.from_rotvec(f * delta) * here).as_quat())
         return np.concatenate(out).reshape(-1, 4)
 
-    def _joins(self, R_from, R_to, rows_from, rows_to):
+    def _joins(self, R_from, R_to, rows_from, rows_to, check: bool = True):
         """Checked rotations of the grasps common to both ends of each pair.
 
         Parameters
@@ -296,11 +365,13 @@ class Planner:
         R_from, R_to : ndarray, shape (P, 3, 3)
         rows_from, rows_to : list of P sorted int arrays
             Catalogue rows eligible at each end.
+        check : bool
+            False: every candidate, unchecked (:meth:`plan` checks those of its path).
 
         Returns
         -------
         pair, row : ndarray of int64, shape (m,)
-            The feasible (pair, catalogue row) combinations.
+            The feasible (pair, catalogue row) combinations (all candidates unchecked).
         angle : ndarray, shape (P,)
             Rotation angle of each pair [rad].
         """
@@ -311,6 +382,8 @@ class Planner:
             e_list.append(np.full(len(common), e, dtype=np.int64))
             g_list.append(common.astype(np.int64))
         e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
+        if not check:
+            return e_arr, g_arr, angles
         ok = transitions.rotation_feasible(
             self.cell, self.catalogue, R_from, axes, angles, e_arr, g_arr
         )
@@ -330,8 +403,10 @@ class Planner:
         cost_parts,
         direct_ids,
         direct_cost,
+        check=True,
     ):
-        """Targets through the goal's patch: (node ids, terminal costs, tails).
+        """Targets through the goal's patch: (node ids, terminal costs, (entries, pred,
+        lo, goal) for :class:`_PatchTails`).
 
         ``src_parts``/``dst_parts``/``cost_parts`` hold the temporary edges built so far
         (gaits and rotations among temporary layers); the ones inside the goal's patch,
@@ -359,7 +434,7 @@ class Planner:
             shape=(n_p + 1, n_p + 1),
         )
         ctg, pred = dijkstra(rev, directed=True, indices=goal, return_predecessors=True)
-        ids, costs, tails = [], [], []
+        ids, costs, entries = [], [], []
         for j in goal_layers:
             rows_j = temp_rows[j]
             if len(rows_j) == 0:
@@ -374,33 +449,32 @@ class Planner:
                 np.broadcast_to(temp_R[j], (k, 3, 3)),
                 [self._grasps_at(int(o)) for o in near[j]],
                 [useful] * k,
+                check,
             )
             entry = temp_id(np.full(len(e), j), rows)
             ids.append(g.node_id(near[j][e], rows))
             costs.append(angles[e] + ctg[entry - lo])
-            for v in (entry - lo).tolist():
-                tail = []
-                while v != goal and v >= 0:
-                    tail.append(v + lo)
-                    v = int(pred[v])
-                tails.append(tuple(tail))
+            entries.append(entry - lo)
         if not ids:
-            return np.zeros(0, np.int64), np.zeros(0), []
-        return np.concatenate(ids), np.concatenate(costs), tails
+            return np.zeros(0, np.int64), np.zeros(0), (np.zeros(0, np.int64), pred, lo, goal)
+        return np.concatenate(ids), np.concatenate(costs), (np.concatenate(entries), pred, lo, goal)
 
     def build_query(
         self,
         request: PlanRequest,
         *,
-        reuse_buffers: bool = False,
         connect_k: int | None = None,
         refine: bool | None = None,
+        check_join: bool = True,
     ) -> _Query:
-        """The explicit query graph of a request (exposed for tests and benchmarks).
+        """The query graph of a request (exposed for tests, benchmarks and the diagnosis).
 
-        With ``reuse_buffers`` the returned graph shares buffers with the planner and is
-        valid only until the next query (what :meth:`plan` uses). ``connect_k`` overrides
-        the number of nearest samples the start and the goal are joined to. ``refine``
+        The base graph is shared, never copied or written: the query's nodes and rows
+        are a short tail (:class:`~probe_planner.core.search.JoinedQuery`).
+        ``connect_k`` overrides the number of nearest samples the start and the goal are
+        joined to. ``check_join=False`` (what :meth:`plan` asks first) leaves the join's
+        rotations unchecked when there is no patch: every candidate is an edge or a
+        target, and the plan checks those its path uses (:meth:`_path_join_ok`). ``refine``
         adds the local patch (:meth:`_patch`: temporary orientations between the query's
         ends and their nearest samples, each with its eligible grasps and their gaits,
         joined by checked rotations to the start, the goal, each other and their own
@@ -415,6 +489,7 @@ class Planner:
         k = min(self.connect_k if connect_k is None else int(connect_k), M)
         if refine is None:
             refine = k > self.connect_k and self.patch_k > 0
+        check = check_join
 
         # Temporary layers: the start (layer 0), then the patch orientations.
         temp_q = np.concatenate([q_s[None], self._patch(q_s, q_g)]) if refine else q_s[None]
@@ -493,6 +568,7 @@ class Planner:
             self.oset.matrices[pair_o],
             [temp_rows[t] for t in pair_t],
             [self._grasps_at(int(o)) for o in pair_o],
+            check,
         )
         add_edges(temp_id(pair_t[e], rows), g.node_id(pair_o[e], rows), angles[e])
 
@@ -500,7 +576,7 @@ class Planner:
             # Among temporary layers, both ways.
             a, b = np.triu_indices(T, 1)
             e, rows, angles = self._joins(
-                temp_R[a], temp_R[b], [temp_rows[i] for i in a], [temp_rows[i] for i in b]
+                temp_R[a], temp_R[b], [temp_rows[i] for i in a], [temp_rows[i] for i in b], check
             )
             ids_a, ids_b = temp_id(a[e], rows), temp_id(b[e], rows)
             add_edges(
@@ -517,19 +593,20 @@ class Planner:
             np.broadcast_to(R_g, (k, 3, 3)),
             [self._grasps_at(int(o)) for o in near_g],
             [goal_rows] * k,
+            check,
         )
         targets = [g.node_id(near_g[e], rows)]
         target_cost = [angles[e]]
 
         # Temporary layers (the start, the patch) → goal directly.
         e, rows, angles = self._joins(
-            temp_R, np.broadcast_to(R_g, (T, 3, 3)), temp_rows, [goal_rows] * T
+            temp_R, np.broadcast_to(R_g, (T, 3, 3)), temp_rows, [goal_rows] * T, check
         )
         direct_ids, direct_cost = temp_id(e, rows), angles[e]
         targets.append(direct_ids)
         target_cost.append(direct_cost)
 
-        tails: dict[int, tuple[int, ...]] = {}
+        tails: object = {}
         if T > 1:
             # The graph enters the goal's patch: base rows stay untouched, so a node at a
             # sample near a patch orientation becomes a target whose terminal cost is the
@@ -550,10 +627,11 @@ class Planner:
                 cost_parts,
                 direct_ids,
                 direct_cost,
+                check,
             )
             targets.append(more)
             target_cost.append(cost_more)
-            tails = {n_done + i: t for i, t in enumerate(tail_more)}
+            tails = _PatchTails(n_done, *tail_more)
 
         targets_arr = np.concatenate(targets).astype(np.int64)
         n_held = len(held_rows)
@@ -562,66 +640,65 @@ class Planner:
         else:
             sources = offset[0] + np.searchsorted(start_rows, source_rows)
         n_total = n_base + n_temp + n_held + (1 if len(sources) > 1 else 0)
-        node_grasp = self._node_array("grasp", self._node_grasp64, n_total, reuse_buffers)
-        node_grasp[n_base : n_base + n_temp] = temp_grasp
-        node_grasp[n_base + n_temp : n_base + n_temp + n_held] = held_rows
+        # The held nodes (the grasp in hand, the re-grasp's intermediates) follow the
+        # temporary ones, at the start orientation (layer 0): their edges are gaits.
+        tail_layer = np.concatenate([temp_layer, np.zeros(n_held, dtype=temp_layer.dtype)])
+        tail_grasp = np.concatenate([temp_grasp, held_rows]).astype(np.int64)
         # Heuristic: geodesic angle to the goal plus g_g per finger gait still needed. A
         # plan must end in a target's grasp and a gait changes one (probe, contact)
         # assignment, so a grasp sharing s assignments with the best target grasp needs
-        # at least 3 − s gaits: admissible and consistent (see search.py).
-        shared = max_shared_assignments(cat, np.unique(node_grasp[targets_arr]), cell.n_contacts)
-        gait_h = self.params.gait_cost * (3 - shared)  # (G,) [rad]
-        h_orient = angle_between(self.oset.quaternions, q_g)
-        h = self._node_array("h", None, n_total, reuse_buffers)
-        # mode="clip": numpy buffers ``out`` under the default mode (indices are valid).
-        np.take(h_orient, self._node_orient64, out=h[:n_base], mode="clip")
-        h[:n_base] += np.take(gait_h, self._node_grasp64, mode="clip")
-        h[n_base : n_base + n_temp] = angle_between(temp_q, q_g)[temp_layer] + gait_h[temp_grasp]
+        # at least 3 − s gaits: admissible and consistent (see search.py). The base nodes
+        # get it in factored form: the kernel evaluates the nodes it touches, so nothing
+        # of the base graph's size is written per query.
+        in_base = targets_arr < n_base
+        target_rows = np.unique(
+            np.concatenate(
+                [g.node_grasp[targets_arr[in_base]], temp_grasp[targets_arr[~in_base] - n_base]]
+            )
+        )
+        keys = self._assignment_keys
+        one, two, target_grasp = assignment_tables(keys, target_rows, cell.n_contacts)
+        heuristic = GraphHeuristic(
+            h_orient=angle_between(self.oset.quaternions, q_g),
+            node_orient=g.node_orient,
+            node_grasp=g.node_grasp,
+            gait_cost=float(self.params.gait_cost),
+            keys=keys,
+            one=one,
+            two=two,
+            target_grasp=target_grasp,
+        )
+        temp_shared = shared_from_tables(keys[temp_grasp], one, two, target_grasp[temp_grasp])
+        h_tail = np.empty(n_total - n_base)
+        h_tail[:n_temp] = angle_between(temp_q, q_g)[temp_layer] + self.params.gait_cost * (
+            3 - temp_shared
+        )
         if n_held:
             # one gait at least precedes any target grasp (they are not eligible)
-            h[n_base + n_temp : n_base + n_temp + n_held] = angle_between(q_s[None], q_g)[0] + (
-                np.maximum(gait_h[held_rows], self.params.gait_cost)
+            held_shared = shared_from_tables(keys[held_rows], one, two, target_grasp[held_rows])
+            h_tail[n_temp : n_temp + n_held] = angle_between(q_s[None], q_g)[0] + np.maximum(
+                self.params.gait_cost * (3 - held_shared), self.params.gait_cost
             )
         super_source = -1
         if len(sources) > 1:
             # One super-source (edges of cost 0) so that every start grasp keeps its own h.
             super_source = n_base + n_temp + n_held
             add_edges(np.full(len(sources), super_source), sources, np.zeros(len(sources)))
-            h[super_source] = h[sources].min()
-            node_grasp[super_source] = -1
+            h_tail[n_temp] = h_tail[sources - n_base].min()
             sources = np.array([super_source])
 
-        # Augmented adjacency: base rows untouched, query rows appended.
-        src = np.concatenate(src_parts).astype(np.int64)
-        dst = np.concatenate(dst_parts).astype(np.int64)
-        cost = np.concatenate(cost_parts)
-        order = np.lexsort((dst, src))
-        src, dst, cost = src[order], dst[order], cost[order]
-        adjacency, edge_src = self._augmented(src, dst, cost, n_total, reuse_buffers)
-        node_orient_key = self._node_array("orient", self._node_orient64, n_total, reuse_buffers)
-        node_orient_key[n_base : n_base + n_temp] = M + temp_layer
-        node_orient_key[n_base + n_temp :] = M + T
-        # the grasp in hand and the re-grasp's intermediates are at the start (layer 0):
-        # their edges are gaits
-        node_orient_key[n_base + n_temp : n_base + n_temp + n_held] = M
-        quats = self.oset.quaternions
-
-        def node_quat(node: int) -> np.ndarray:
-            if node >= n_base + n_temp:
-                return q_s
-            if node >= n_base:
-                return temp_q[temp_layer[node - n_base]]
-            return quats[g.node_orient[node]]
-
-        qg = QueryGraph(
-            adjacency=adjacency,
-            edge_src=edge_src,
-            h=h,
+        qg = JoinedQuery(
+            base=g.adjacency,
+            base_edge_src=g.edge_src,
+            **_tail_rows(src_parts, dst_parts, cost_parts, n_base, n_total, g.adjacency),
+            h_tail=h_tail,
+            heuristic=heuristic,
             sources=sources,
             targets=targets_arr,
             target_cost=np.concatenate(target_cost),
         )
-        return _Query(qg, node_quat, node_grasp, node_orient_key, super_source, tails)
+        unchecked = None if check else (temp_R, R_g)
+        return _Query(qg, g, temp_q, tail_layer, tail_grasp, super_source, tails, unchecked)
 
     def _regrasp_edges(self, held_row: int, R: np.ndarray, start_rows: np.ndarray):
         """Finger gaits at ``R`` from an ineligible grasp in hand to eligible grasps.
@@ -697,6 +774,68 @@ class Planner:
         dst = np.r_[n_s + first[useful], dst]
         return held_rows, src, dst
 
+    def _path_join_ok(self, query: _Query, path: tuple[int, ...]) -> bool:
+        """Whether the join rotations a path uses are feasible all along: every rotation
+        with a temporary end (out of the start layer, among and out of the patch's
+        layers, into a patch) and the final one into the goal, each checked exactly as a
+        graph edge is, all in one call. On an unchecked join these are the only
+        rotations :meth:`plan` checks (``path`` with its target's tail)."""
+        temp_R, R_g = query.unchecked
+        n_base, n_temp = query.n_base, len(query.temp_layer)
+        node_orient = self.graph.node_orient
+        matrices = self.oset.matrices
+
+        def matrix(v: int) -> np.ndarray:
+            return matrices[node_orient[v]] if v < n_base else temp_R[query.temp_layer[v - n_base]]
+
+        R_from, R_to, rows = [], [], []
+        for u, v in itertools.pairwise(path):
+            if u >= n_base + n_temp or (u < n_base and v < n_base):
+                continue  # out of the super-source, or a graph edge (checked in the build)
+            if query.orient_key_of(u) == query.orient_key_of(v):
+                continue  # a gait
+            R_from.append(matrix(u))
+            R_to.append(matrix(v))
+            rows.append(query.grasp_of(u))
+        R_from.append(matrix(path[-1]))
+        R_to.append(R_g)
+        rows.append(query.grasp_of(path[-1]))
+        R_from, R_to = np.stack(R_from), np.stack(R_to)
+        axes, angles = self._rotations_between(R_from, R_to)
+        ok = transitions.rotation_feasible(
+            self.cell,
+            self.catalogue,
+            R_from,
+            axes,
+            angles,
+            np.arange(len(rows)),
+            np.array(rows, dtype=np.int64),
+        )
+        return bool(ok.all())
+
+    def _search_join(self, request: PlanRequest, k: int, time_limit: float | None):
+        """Search a request joined to its k nearest samples.
+
+        The join is searched unchecked first: every candidate rotation out of the start
+        layer, among and out of the patch's layers and into the goal is an edge or a
+        target (the patch's targets' costs come from its unchecked edges too): a
+        supergraph of the checked query graph, whose optimum is a lower bound. Only the
+        join rotations of the path found are then checked (:meth:`_path_join_ok`). All
+        feasible: that path is in the checked graph with the same cost, so optimal there.
+        One not (rare: the check passes for over 99.8 % of the candidates on the core
+        benchmark): the whole join is checked and searched again, on exactly the graph
+        :meth:`build_query` gives. A NO_PATH on the supergraph holds for the checked
+        graph too.
+        """
+        query = self.build_query(request, connect_k=k, check_join=False)
+        result = astar(query.graph, time_limit=time_limit, workspace=self._workspace)
+        path = tuple(result.path) + query.target_tails.get(result.target_index, ())
+        if self._path_join_ok(query, path):
+            return query, result, "lazy"
+        query = self.build_query(request, connect_k=k)
+        result = astar(query.graph, time_limit=time_limit, workspace=self._workspace)
+        return query, result, "checked after a failed check"
+
     # ----------------------------------------------------------------------------------
 
     def plan(self, request: PlanRequest) -> Plan:
@@ -719,11 +858,9 @@ class Planner:
 
     def _search(self, request: PlanRequest, t0: float):
         """Build the query graph and search it; on NO_PATH once more with the wider join."""
-        query = self.build_query(request, reuse_buffers=True)
-        t_query = time.perf_counter() - t0
+        k = self.connect_k
         try:
-            result = astar(query.graph, time_limit=request.time_limit, workspace=self._workspace)
-            return query, result, t_query, self.connect_k
+            query, result, how = self._search_join(request, k, request.time_limit)
         except NoPathError as first:
             k = self.connect_k_retry
             if k <= self.connect_k:
@@ -733,24 +870,22 @@ class Planner:
                 left = request.time_limit - (time.perf_counter() - t0)
                 if left <= 0:
                     raise
-            query = self.build_query(request, reuse_buffers=True, connect_k=k)
-            t_query = time.perf_counter() - t0
             try:
-                result = astar(query.graph, time_limit=left, workspace=self._workspace)
+                query, result, how = self._search_join(request, k, left)
             except NoPathError as again:
                 raise NoPathError(
                     f"{again} (start and goal joined to their {self.connect_k} and then "
                     f"{k} nearest sampled orientations)"
                 ) from first
-            return query, result, t_query, k
+        return query, result, time.perf_counter() - t0 - result.time_s, k, how
 
     def _plan(self, request: PlanRequest) -> Plan:
         t0 = time.perf_counter()
-        query, result, t_query, connect_k = self._search(request, t0)
+        query, result, t_query, connect_k, how = self._search(request, t0)
         path = result.path[1:] if result.path[0] == query.super_source else result.path
         path = tuple(path) + query.target_tails.get(result.target_index, ())
         steps = self._steps(request, query, path)
-        grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[query.node_grasp[path[0]]]))
+        grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[query.grasp_of(path[0])]))
         stats = {
             "planning_time_s": time.perf_counter() - t0,
             "query_build_time_s": t_query,
@@ -758,10 +893,10 @@ class Planner:
             "nodes_expanded": result.nodes_expanded,
             "search_passes": result.passes,
             "connect_k": connect_k,
+            # Whether the join's rotations were checked lazily (only the path's) or all.
+            "join_check": how,
             # The plan runs through the local patch around the start or the goal.
-            "join_patch": bool(
-                np.any(query.node_orient_key[list(path)] > self.oset.n_orientations)
-            ),
+            "join_patch": any(query.orient_key_of(v) > self.oset.n_orientations for v in path),
             "search_cost": result.cost,
             "graph": self.graph.stats.to_dict(),
         }
@@ -794,8 +929,8 @@ class Planner:
         path = list(path)
         q_before = np.asarray(request.start_orientation)
         for u, v in itertools.pairwise(path):
-            gu, gv = int(query.node_grasp[u]), int(query.node_grasp[v])
-            if query.node_orient_key[u] == query.node_orient_key[v]:
+            gu, gv = query.grasp_of(u), query.grasp_of(v)
+            if query.orient_key_of(u) == query.orient_key_of(v):
                 steps.append(self._gait_step(q_before, gu, gv, pos))
             else:
                 q_after = query.node_quat(v)
@@ -804,9 +939,9 @@ class Planner:
         last = path[-1]
         q_goal = np.asarray(request.goal_orientation)
         if angle_between(q_before[None], q_goal)[0] > 1e-12:
-            steps.append(self._rotate_step(q_before, q_goal, int(query.node_grasp[last]), pos))
+            steps.append(self._rotate_step(q_before, q_goal, query.grasp_of(last), pos))
         if np.linalg.norm(np.subtract(request.goal_position, request.start_position)) > 0:
-            grasp = Grasp(tuple(int(c) for c in cat.contacts[int(query.node_grasp[last])]))
+            grasp = Grasp(tuple(int(c) for c in cat.contacts[query.grasp_of(last)]))
             steps.append(
                 TranslateStep(
                     grasp=grasp,

@@ -25,6 +25,7 @@ from __future__ import annotations
 import heapq
 import time
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
@@ -73,6 +74,142 @@ class QueryGraph:
     @property
     def n_nodes(self) -> int:
         return self.adjacency.shape[0]
+
+
+@dataclass(frozen=True, eq=False)
+class GraphHeuristic:
+    """The heuristic of every base-graph node in factored form (docs/planning.md, "Search").
+
+    ``h(v) = h_orient[node_orient[v]] + gait_cost · (3 − s(node_grasp[v]))``, where
+    ``s(g)`` is the most (probe, contact) assignments grasp ``g`` shares with a target grasp:
+    3 if ``target_grasp[g]``, else 2 if a pair of its assignments is marked in ``two``, else 1
+    if one of them is marked in ``one``, else 0
+    (:func:`~probe_planner.core.grasp_catalogue.max_shared_assignments`). The A* kernel
+    evaluates it for the nodes it touches only, so a query costs nothing per base node.
+
+    Attributes
+    ----------
+    h_orient : ndarray, shape (M,)
+        Geodesic angle [rad] from each sampled orientation to the goal.
+    node_orient, node_grasp : ndarray of int32, shape (n_base,)
+        The base graph's node arrays.
+    gait_cost : float
+        g_g [rad].
+    keys : ndarray of int64, shape (G, 3)
+        Assignment id ``probe · n_c + contact`` of each catalogue grasp's three probes
+        (:func:`~probe_planner.core.grasp_catalogue.assignment_keys`).
+    one : ndarray of bool, shape (W,)
+        Assignments held by some target grasp (W = 4 · n_c).
+    two : ndarray of bool, shape (W · W,)
+        Ordered pairs ``a · W + b`` (a's probe < b's) held together by some target grasp.
+    target_grasp : ndarray of bool, shape (G,)
+        Catalogue rows of the target grasps.
+    """
+
+    h_orient: np.ndarray
+    node_orient: np.ndarray
+    node_grasp: np.ndarray
+    gait_cost: float
+    keys: np.ndarray
+    one: np.ndarray
+    two: np.ndarray
+    target_grasp: np.ndarray
+
+    def gait_term(self) -> np.ndarray:
+        """``gait_cost · (3 − s(g))`` for every catalogue grasp, shape (G,) [rad]."""
+        from probe_planner.core.grasp_catalogue import shared_from_tables
+
+        shared = shared_from_tables(self.keys, self.one, self.two, self.target_grasp)
+        return self.gait_cost * (3 - shared)
+
+    def values(self) -> np.ndarray:
+        """h of every base node, shape (n_base,) [rad] (the kernel's values, materialised)."""
+        return np.take(self.h_orient, self.node_orient) + np.take(self.gait_term(), self.node_grasp)
+
+
+@dataclass(frozen=True, eq=False)
+class JoinedQuery:
+    """A search problem as the planner builds it: the base graph untouched plus a short
+    tail of query nodes (the start layer, a super-source) with their own rows.
+
+    Nodes ``0 .. n_base − 1`` are the base graph's, with its CSR rows and the factored
+    heuristic; nodes ``n_base ..`` are the tail's, with rows in ``tail_*`` and their own
+    heuristic values. Edges may go from the tail to anywhere, never from the base into the
+    tail. Nothing of size n_base is written per query. The explicit arrays of
+    :class:`QueryGraph` (``adjacency``, ``edge_src``, ``h``) are built on first access
+    only (the csgraph and networkx twins, the tests, the diagnosis use them).
+
+    Attributes
+    ----------
+    base : scipy.sparse.csr_matrix, shape (n_base, n_base)
+    base_edge_src : ndarray of int, shape (E_base,)
+    tail_indptr : ndarray of int, shape (n_tail + 1,)
+        Row offsets into ``tail_indices`` / ``tail_data`` (starting at 0).
+    tail_indices : ndarray of int, shape (E_tail,)
+        Destination node ids (base or tail), sorted within each row.
+    tail_data : ndarray, shape (E_tail,)
+        Edge costs [rad].
+    h_tail : ndarray, shape (n_tail,)
+        Heuristic of the tail nodes [rad].
+    heuristic : GraphHeuristic
+        Heuristic of the base nodes.
+    sources, targets, target_cost
+        As in :class:`QueryGraph`.
+    """
+
+    base: sp.csr_matrix
+    base_edge_src: np.ndarray
+    tail_indptr: np.ndarray
+    tail_indices: np.ndarray
+    tail_data: np.ndarray
+    h_tail: np.ndarray
+    heuristic: GraphHeuristic
+    sources: np.ndarray
+    targets: np.ndarray
+    target_cost: np.ndarray
+
+    @property
+    def n_base(self) -> int:
+        return self.base.shape[0]
+
+    @property
+    def n_nodes(self) -> int:
+        return self.n_base + len(self.h_tail)
+
+    @cached_property
+    def adjacency(self) -> sp.csr_matrix:
+        """The whole graph as one CSR, shape (n, n) (a copy of the base: O(E))."""
+        b, n = self.base, self.n_nodes
+        index = np.result_type(b.indices.dtype, self.tail_indices.dtype)
+        indptr = np.concatenate([b.indptr, b.indptr[-1] + self.tail_indptr[1:]])
+        indices = np.concatenate([b.indices, self.tail_indices]).astype(index, copy=False)
+        data = np.concatenate([b.data, self.tail_data])
+        return sp.csr_matrix((data, indices, indptr.astype(index)), shape=(n, n))
+
+    @cached_property
+    def edge_src(self) -> np.ndarray:
+        """Source node of each stored entry of :attr:`adjacency`, shape (E,)."""
+        tail_rows = np.repeat(
+            np.arange(self.n_base, self.n_nodes, dtype=self.base_edge_src.dtype),
+            np.diff(self.tail_indptr),
+        )
+        return np.concatenate([self.base_edge_src, tail_rows])
+
+    @cached_property
+    def h(self) -> np.ndarray:
+        """Heuristic of every node, shape (n,) [rad]."""
+        return np.concatenate([self.heuristic.values(), self.h_tail])
+
+    def explicit(self) -> QueryGraph:
+        """The same problem as a :class:`QueryGraph`."""
+        return QueryGraph(
+            adjacency=self.adjacency,
+            edge_src=self.edge_src,
+            h=self.h,
+            sources=self.sources,
+            targets=self.targets,
+            target_cost=self.target_cost,
+        )
 
 
 @dataclass(frozen=True)
@@ -238,13 +375,54 @@ def astar_csgraph(
     )
 
 
-def _astar_kernel(indptr, indices, data, h, sources, g, pred, closed, terminal):
-    """A* over CSR arrays; ``terminal[v]`` is the goal cost from v (inf: not a target).
+def _h_of(v, n_base, h_tail, h_orient, node_orient, node_grasp, gait_cost, keys, one, two, tgt):
+    """Heuristic of node v (see :class:`GraphHeuristic`; tail nodes: ``h_tail``)."""
+    if v >= n_base:
+        return h_tail[v - n_base]
+    grasp = node_grasp[v]
+    k0, k1, k2 = keys[grasp, 0], keys[grasp, 1], keys[grasp, 2]
+    width = one.shape[0]
+    if tgt[grasp]:
+        shared = 3
+    elif two[k0 * width + k1] or two[k0 * width + k2] or two[k1 * width + k2]:
+        shared = 2
+    elif one[k0] or one[k1] or one[k2]:
+        shared = 1
+    else:
+        shared = 0
+    return h_orient[node_orient[v]] + gait_cost * (3 - shared)
+
+
+def _astar_kernel(
+    b_indptr,
+    b_indices,
+    b_data,
+    t_indptr,
+    t_indices,
+    t_data,
+    h_tail,
+    h_orient,
+    node_orient,
+    node_grasp,
+    gait_cost,
+    keys,
+    one,
+    two,
+    tgt,
+    sources,
+    g,
+    pred,
+    closed,
+    terminal,
+):
+    """A* over a base CSR (nodes < n_base, factored heuristic) and a tail CSR (the rest,
+    heuristic ``h_tail``); ``terminal[v]`` is the goal cost from v (inf: not a target).
 
     ``g``, ``pred``, ``closed`` must hold inf / -1 / False on entry; they are restored on
     exit (only the touched entries). Returns (best cost, path from a source to the best
     target as node ids, nodes expanded); an empty path when no target is reachable.
     """
+    n_base = b_indptr.shape[0] - 1
     touched = [np.int64(0)]
     touched.pop()
     heap = [(0.0, np.int64(0))]
@@ -252,7 +430,10 @@ def _astar_kernel(indptr, indices, data, h, sources, g, pred, closed, terminal):
     for s in sources:
         g[s] = 0.0
         touched.append(np.int64(s))
-        heapq.heappush(heap, (h[s], np.int64(s)))
+        hs = _h_of(
+            s, n_base, h_tail, h_orient, node_orient, node_grasp, gait_cost, keys, one, two, tgt
+        )
+        heapq.heappush(heap, (hs, np.int64(s)))
     best = np.inf
     best_node = np.int64(-1)
     expanded = 0
@@ -268,17 +449,37 @@ def _astar_kernel(indptr, indices, data, h, sources, g, pred, closed, terminal):
         if gu + terminal[u] < best:
             best = gu + terminal[u]
             best_node = u
-        for e in range(indptr[u], indptr[u + 1]):
-            v = indices[e]
+        if u < n_base:
+            lo, hi = b_indptr[u], b_indptr[u + 1]
+        else:
+            lo, hi = t_indptr[u - n_base], t_indptr[u - n_base + 1]
+        for e in range(lo, hi):
+            if u < n_base:
+                v, cost = np.int64(b_indices[e]), b_data[e]
+            else:
+                v, cost = np.int64(t_indices[e]), t_data[e]
             if closed[v]:
                 continue
-            ng = gu + data[e]
+            ng = gu + cost
             if ng < g[v]:
                 if g[v] == np.inf:
-                    touched.append(np.int64(v))
+                    touched.append(v)
                 g[v] = ng
                 pred[v] = u
-                heapq.heappush(heap, (ng + h[v], np.int64(v)))
+                hv = _h_of(
+                    v,
+                    n_base,
+                    h_tail,
+                    h_orient,
+                    node_orient,
+                    node_grasp,
+                    gait_cost,
+                    keys,
+                    one,
+                    two,
+                    tgt,
+                )
+                heapq.heappush(heap, (ng + hv, v))
     path = [np.int64(0)]
     path.pop()
     node = best_node
@@ -297,11 +498,64 @@ def _astar_kernel(indptr, indices, data, h, sources, g, pred, closed, terminal):
 
 if numba is not None:
     # cache=True keeps the machine code beside the module: only the first process compiles.
+    _h_of = numba.njit(cache=True, nogil=True, inline="always")(_h_of)
     _astar_kernel = numba.njit(cache=True, nogil=True)(_astar_kernel)
+
+#: Stand-ins for the factored heuristic of a query without a base part (all nodes "tail").
+_NO_BASE = {
+    "h_orient": np.zeros(1),
+    "keys": np.zeros((1, 3), dtype=np.int64),
+    "one": np.zeros(1, dtype=np.bool_),
+    "two": np.zeros(1, dtype=np.bool_),
+    "tgt": np.zeros(1, dtype=np.bool_),
+}
+
+
+def _kernel_arrays(query: QueryGraph | JoinedQuery) -> tuple:
+    """The kernel's graph and heuristic arguments for either kind of query."""
+    if isinstance(query, JoinedQuery):
+        b, hz = query.base, query.heuristic
+        return (
+            b.indptr,  # int32 or int64: numba compiles one kernel per index type
+            b.indices,
+            b.data.astype(np.float64, copy=False),
+            query.tail_indptr,
+            query.tail_indices,
+            query.tail_data.astype(np.float64, copy=False),
+            np.ascontiguousarray(query.h_tail, dtype=np.float64),
+            hz.h_orient,
+            hz.node_orient,
+            hz.node_grasp,
+            float(hz.gait_cost),
+            hz.keys,
+            hz.one,
+            hz.two,
+            hz.target_grasp,
+        )
+    a = query.adjacency
+    no_nodes = np.zeros(0, dtype=a.indices.dtype)
+    nb = _NO_BASE
+    return (
+        np.zeros(1, dtype=a.indptr.dtype),  # an empty base: every node is in the "tail"
+        no_nodes,
+        np.zeros(0),
+        a.indptr,
+        a.indices,
+        a.data.astype(np.float64, copy=False),
+        np.ascontiguousarray(query.h, dtype=np.float64),
+        nb["h_orient"],
+        no_nodes,
+        no_nodes,
+        0.0,
+        nb["keys"],
+        nb["one"],
+        nb["two"],
+        nb["tgt"],
+    )
 
 
 def astar(
-    query: QueryGraph,
+    query: QueryGraph | JoinedQuery,
     time_limit: float | None = None,
     workspace: SearchWorkspace | None = None,
 ) -> SearchResult:
@@ -309,7 +563,9 @@ def astar(
 
     Parameters
     ----------
-    query : QueryGraph
+    query : QueryGraph or JoinedQuery
+        A :class:`JoinedQuery` is searched in place (base graph and tail, factored
+        heuristic); a :class:`QueryGraph` through its explicit arrays.
     time_limit : float, optional
         [s]; checked when the search ends (a search on our graphs takes milliseconds and
         is bounded by the graph size).
@@ -327,16 +583,12 @@ def astar(
         return astar_csgraph(query, time_limit, workspace)
     t0 = time.perf_counter()
     _check_endpoints(query)
-    a = query.adjacency
-    g, pred, closed, terminal = (workspace or SearchWorkspace()).node_state(a.shape[0])
+    g, pred, closed, terminal = (workspace or SearchWorkspace()).node_state(query.n_nodes)
     # Several targets may be one node (reached from two orientations): keep the cheapest.
     np.minimum.at(terminal, query.targets, query.target_cost)
     try:
         best, path, expanded = _astar_kernel(
-            a.indptr,  # int32 or int64: numba compiles one kernel per index type
-            a.indices,
-            a.data.astype(np.float64, copy=False),
-            np.ascontiguousarray(query.h, dtype=np.float64),
+            *_kernel_arrays(query),
             np.asarray(query.sources, dtype=np.int64),
             g,
             pred,

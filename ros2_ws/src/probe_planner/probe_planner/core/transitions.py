@@ -90,39 +90,42 @@ def rotation_feasible(
     ok = np.ones(len(edge), dtype=bool)
     for u in range(3):
         ok &= acc_along[rot_of, a[:, u], c[:, u]]
-    # Cone separation along the rotation, only for the (edge, pair, i, j) actually asked.
+    # Cone separation along the rotation, only for the (edge, pair, i, j) actually asked,
+    # the grasp's three probe pairs in one batch (each test depends on its own element
+    # only, so batching changes no answer; one call instead of three per check).
+    sel = np.flatnonzero(ok)
+    if len(sel) == 0:
+        return ok
+    n = cell.n_contacts
+    ka = np.concatenate([a[sel, u] for u, _ in _PAIRS_OF_THREE])
+    kb = np.concatenate([a[sel, v] for _, v in _PAIRS_OF_THREE])
+    ci = np.concatenate([c[sel, u] for u, _ in _PAIRS_OF_THREE])
+    cj = np.concatenate([c[sel, v] for _, v in _PAIRS_OF_THREE])
+    e = np.tile(edge[sel], len(_PAIRS_OF_THREE))
+    # Deduplicate: many grasps share a (rotation, probe pair, contact pair).
+    key = (((e * N_PROBES + ka) * N_PROBES + kb) * n + ci) * n + cj
+    ukey, inverse = np.unique(key, return_inverse=True)
+    first = np.zeros(len(ukey), dtype=np.int64)
+    first[inverse] = np.arange(len(key))
+    ue, uka, ukb, uci, ucj = e[first], ka[first], kb[first], ci[first], cj[first]
     ha = cell.collision_half_angles
-    for u, v in ((0, 1), (0, 2), (1, 2)):
-        sel = np.flatnonzero(ok)
-        if len(sel) == 0:
-            break
-        ka, kb = a[sel, u], a[sel, v]
-        ci, cj = c[sel, u], c[sel, v]
-        e = edge[sel]
-        # Deduplicate: many grasps share a (rotation, probe pair, contact pair).
-        key = ((e * N_PROBES + ka) * N_PROBES + kb) * cell.n_contacts
-        key = (key + ci) * cell.n_contacts + cj
-        ukey, inverse = np.unique(key, return_inverse=True)
-        first = np.zeros(len(ukey), dtype=np.int64)
-        first[inverse] = np.arange(len(key))
-        ue, uka, ukb, uci, ucj = e[first], ka[first], kb[first], ci[first], cj[first]
-        d0 = np.einsum(
-            "mab,mb->ma",
-            R_from[ue],
-            cell.points_object[ucj] - cell.points_object[uci],
-        )
-        apart = cones.cones_apart_along_rotation(
-            d0,
-            axis_world[ue],
-            angle[ue],
-            cell.axes_world[uka],
-            cell.axes_world[ukb],
-            ha[uka],
-            ha[ukb],
-            cell.params.collision_step,
-        )
-        ok[sel] &= apart[inverse]
+    d0 = np.einsum("mab,mb->ma", R_from[ue], cell.points_object[ucj] - cell.points_object[uci])
+    apart = cones.cones_apart_along_rotation(
+        d0,
+        axis_world[ue],
+        angle[ue],
+        cell.axes_world[uka],
+        cell.axes_world[ukb],
+        ha[uka],
+        ha[ukb],
+        cell.params.collision_step,
+    )
+    ok[sel] = apart[inverse].reshape(len(_PAIRS_OF_THREE), len(sel)).all(axis=0)
     return ok
+
+
+#: The three probe pairs of a grasp, as positions in its ``active`` probes.
+_PAIRS_OF_THREE = ((0, 1), (0, 2), (1, 2))
 
 
 def gait_pairs(
