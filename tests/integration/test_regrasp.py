@@ -3,7 +3,8 @@
 A cam plan's first grasp, held at orientations turned away from where it was planned,
 becomes ineligible (a probe loses its access). Without ``regrasp`` the planner refuses it
 (``INELIGIBLE_GRASP``); with it the plan starts at that grasp with one finger gait that
-detaches the probe named by :meth:`Planner.explain_grasp` onto an eligible grasp, and the
+detaches the probe named by :meth:`Planner.explain_grasp` onto an eligible grasp (or two,
+when a good probe must first make room), and the
 rest (from that grasp on) passes the independent plan checker.
 """
 
@@ -65,16 +66,29 @@ def test_an_ineligible_grasp_in_hand_is_regrasped_by_a_first_gait(cam_planner, p
                 )
             )
         except IneligibleGraspError as exc:
-            assert "no finger gait at this orientation reaches an eligible grasp" in str(exc)
+            assert (
+                "no finger gaits at this orientation (one or two) reach an eligible grasp"
+                in str(exc)
+            )
             continue
         regrasped += 1
         assert plan.start_grasp.contacts == held
         first = plan.steps[0]
         assert isinstance(first, GaitStep) and first.grasp_before.contacts == held
         bad_probe = int(why.split()[1]) - 1
-        (detached,) = set(first.grasp_before.active_probes) - set(first.grasp_after.active_probes)
-        assert detached == bad_probe, (why, first)
-        assert planner.explain_grasp(first.grasp_after.contacts, q) == ""
+        gaits = [first]
+        if planner.explain_grasp(first.grasp_after.contacts, q) != "":
+            # Two gaits (docs/planning.md): a good probe first makes room, then the bad
+            # one detaches from the intermediate onto an eligible grasp.
+            second = plan.steps[1]
+            assert isinstance(second, GaitStep), (why, plan.steps[:2])
+            assert second.grasp_before.contacts == first.grasp_after.contacts
+            gaits.append(second)
+        last = gaits[-1]
+        (detached,) = set(last.grasp_before.active_probes) - set(last.grasp_after.active_probes)
+        assert detached == bad_probe, (why, gaits)
+        assert planner.explain_grasp(last.grasp_after.contacts, q) == ""
+        first = last
         # from the eligible grasp on, an ordinary plan: the independent checker agrees
         rest = planner.plan(
             PlanRequest(
@@ -84,5 +98,7 @@ def test_an_ineligible_grasp_in_hand_is_regrasped_by_a_first_gait(cam_planner, p
             )
         )
         plan_checker(json.loads(plan_to_json(rest)))
-        assert plan.cost_total == pytest.approx(rest.cost_total + first.gait_cost, abs=1e-6)
+        assert plan.cost_total == pytest.approx(
+            rest.cost_total + len(gaits) * first.gait_cost, abs=1e-6
+        )
     assert regrasped >= 1
