@@ -328,7 +328,7 @@ def test_probe_plan_answers_every_file(corpus, case, tmp_path_factory, capsys, p
     out = tmp_path_factory.mktemp("out") / "out.json"
     argv = ["--object", str(directory / case.file), "--goal", GOAL_TEXT, "--generations"]
     argv += [str(GENERATIONS), "--contacts", str(CONTACTS), "--cache-dir", str(cache)]
-    argv += ["--quiet", "--output", str(out)]
+    argv += ["--quiet", "--output", str(out), "--goal-symmetry", "none"]
     if case.units:
         argv += ["--units", case.units]
     if case.body:
@@ -368,6 +368,7 @@ def _request(name: str, **fields):
         object_name=name,
         goal_orientation=Quaternion(x=x, y=y, z=z, w=w),
         include_plan_json=True,  # the plan checker reads the JSON copy
+        goal_symmetry="none",  # the goal as given: this corpus is about reading files
         **fields,
     )
 

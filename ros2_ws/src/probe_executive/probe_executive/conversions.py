@@ -67,6 +67,8 @@ def plan_request_from_command(cmd: RequestPlan) -> PlanSrv.Request:
     req.goal_position = point_msg_from_point(cmd.start_position)
     req.start_grasp = [] if cmd.start_grasp is None else [int(c) for c in cmd.start_grasp]
     req.regrasp = bool(cmd.regrasp)
+    # The goal as given: the executive measures its error against that orientation.
+    req.goal_symmetry = "none"
     req.execute = False
     return req
 

@@ -80,7 +80,7 @@ from probe_planner.core.plan import (
     plan_to_dict,
     plan_to_json,
 )
-from probe_planner.core.request import PlanRequest
+from probe_planner.core.request import GOAL_SYMMETRY_MODES, PlanRequest
 from probe_planner.settings import ADHESION_MODELS, GENERATIONS_RANGE, adhesion_name
 
 #: ``mesh_uri`` prefix of the bundled objects: a ROS resource URI (``resource_retriever``,
@@ -296,6 +296,16 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
             f"time_limit must be 0 (node default) or in (0, {MAX_TIME_LIMIT:g}] s, "
             f"got {time_limit!r}"
         )
+    goal_symmetry = req.goal_symmetry.strip() or "auto"
+    if goal_symmetry not in GOAL_SYMMETRY_MODES:
+        problems.append(
+            f"goal_symmetry must be '' (auto), 'auto' or 'none', got {_clip(req.goal_symmetry)}"
+        )
+    goal_tolerance = float(req.goal_tolerance)
+    if not (math.isfinite(goal_tolerance) and 0 <= goal_tolerance < math.pi):
+        problems.append(
+            f"goal_tolerance must be an angle in [0, π) rad (0 = exact), got {goal_tolerance!r}"
+        )
     units = req.units.strip() or None
     if units is not None and units not in UNITS:
         problems.append(
@@ -315,6 +325,8 @@ def request_from_plan_srv(req: PlanSrv.Request) -> tuple[str, PlanRequest, PlanO
         start_grasp=start_grasp,
         time_limit=time_limit if time_limit > 0 else None,
         regrasp=bool(req.regrasp) and start_grasp is not None,
+        goal_tolerance=goal_tolerance,
+        goal_symmetry=goal_symmetry,
     )
     overrides = PlanOverrides(
         sampling=sampling,
@@ -347,6 +359,8 @@ def plan_srv_request_from_request(
         generations=overrides.generations or 0,
         adhesion=adhesion,
         time_limit=float(request.time_limit or 0.0),
+        goal_symmetry=request.goal_symmetry,
+        goal_tolerance=float(request.goal_tolerance),
         include_plan_json=bool(overrides.include_json),
         execute=bool(overrides.execute),
         units=overrides.units or "",

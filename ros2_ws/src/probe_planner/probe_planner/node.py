@@ -56,6 +56,7 @@ from probe_planner.conversions import (
 )
 from probe_planner.core.errors import NoPathError, PlannerError
 from probe_planner.core.objects import is_bundled
+from probe_planner.core.plan import goal_summary
 from probe_planner.core.planner import Planner
 from probe_planner.planner_pool import GraphSource, PlannerPool, log_name, params_label
 from probe_planner.settings import PARAMETERS, PlannerSettings
@@ -192,6 +193,7 @@ class PlannerNode(Node):
             )
             for repair in plan.mesh_repairs:
                 response.message += f"; mesh: {repair}"
+            response.message += goal_summary(plan)
             if overrides.execute:
                 self._execute_pub.publish(plan_msg)
                 response.message += f"; sent to {self._execute_pub.topic_name}"

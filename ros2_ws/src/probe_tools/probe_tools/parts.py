@@ -654,16 +654,19 @@ def make_pin(rng: np.random.Generator) -> trimesh.Trimesh:
 def make_spring(rng: np.random.Generator) -> trimesh.Trimesh:
     """Flat spring or clip cut from a sheet: a meander (flexure) or a U clip.
 
-    Strip 10–30 µm wide, sheet 8–30 µm thick; a meander of 2–5 turns, 100–400 µm long,
-    with end pads, or a U clip (legs 100–400 µm, opening 0.2–0.6 × the legs) with barbs.
+    Strip 10–30 µm wide, sheet 8–30 µm thick; a meander of 1–5 turns at a pitch of
+    2.2–4 strip widths (up to 400 µm long) with end pads, or a U clip (legs 100–400 µm,
+    opening 0.2–0.6 × the legs) with barbs.
     """
     w = _u(rng, 10, 30)
     t = _u(rng, 8, 30)
     if rng.random() < 0.6:
         turns = int(rng.integers(2, 6))
-        length = _u(rng, 100, 400)
-        amp = _u(rng, 0.2, 0.6) * length
-        pitch = (length - 2 * w) / (2 * turns)
+        # Gaps between the strips at least 1.2 × the strip: a spring, not a blob.
+        pitch = w * _u(rng, 2.2, 4.0)
+        turns = max(1, min(turns, int((390 - 6 * w) / (2 * pitch))))  # pads included
+        length = 2 * turns * pitch + 2 * w
+        amp = max(3 * w, _u(rng, 0.2, 0.6) * length)
         pts = [(0.0, 0.0)]
         for i in range(2 * turns):
             y = amp if i % 2 == 0 else 0.0

@@ -133,8 +133,13 @@ def _angle(qa, qb) -> float:
     return float(angle_between(qa, qb))
 
 
-def check_plan(doc: dict) -> dict:
+def check_plan(doc: dict, mesh=None) -> dict:
     """Re-simulate a probe-plan/1 document; raise PlanCheckError on the first violation.
+
+    ``mesh`` (a path or a trimesh.Trimesh, in the mesh file's coordinates in µm, i.e.
+    scaled by its units when they are not µm) is needed only
+    to verify a plan that claims to reach its goal up to a symmetry of the part
+    (``goal.symmetry``); without it such a plan is refused.
 
     Returns a small report (counts of samples checked) so tests can assert coverage.
     """
@@ -239,10 +244,26 @@ def check_plan(doc: dict) -> dict:
             c = c + np.asarray(step["delta"], dtype=float)
         else:
             raise PlanCheckError(f"{where}: unknown kind")
-    if _angle(q, doc["goal"]["orientation"]) > 1e-9:
+    goal_q = np.asarray(doc["goal"]["orientation"], dtype=float)
+    symmetry = doc["goal"].get("symmetry")
+    if symmetry is not None:
+        # The plan claims the goal up to a symmetry S of the part: it must end at
+        # R_goal · S, and S must map the part's surface onto itself.
+        S = np.asarray(symmetry["rotation"], dtype=float)
+        verify_symmetry(doc, S, float(symmetry["tolerance_um"]), mesh)
+        goal_q = (Rotation.from_quat(goal_q) * Rotation.from_quat(S)).as_quat()
+    tolerance = float(doc["goal"].get("tolerance", 0.0))
+    if not 0.0 <= tolerance < math.pi:
+        raise PlanCheckError(f"goal.tolerance {tolerance!r} is not an angle in [0, π)")
+    if _angle(q, goal_q) > tolerance + 1e-9:
         raise PlanCheckError(
-            f"plan ends {_angle(q, doc['goal']['orientation']):.3g} "
-            "rad away from the goal orientation"
+            f"plan ends {_angle(q, goal_q):.3g} rad away from the goal orientation"
+            + (f" (tolerance {tolerance:.3g} rad)" if tolerance else "")
+        )
+    if "error" in doc["goal"] and abs(float(doc["goal"]["error"]) - _angle(q, goal_q)) > 1e-6:
+        raise PlanCheckError(
+            f"goal.error says {doc['goal']['error']:.6g} rad, the plan ends "
+            f"{_angle(q, goal_q):.6g} rad from the goal"
         )
     if np.linalg.norm(c - np.asarray(doc["goal"]["position"], dtype=float)) > 1e-6:
         raise PlanCheckError("plan does not end at the goal position")
@@ -255,6 +276,55 @@ def check_plan(doc: dict) -> dict:
         if abs(cost[key] - value) > 1e-9 * max(1.0, value):
             raise PlanCheckError(f"cost.{key} = {cost[key]} but the steps add up to {value}")
     return report
+
+
+#: Largest symmetry tolerance a plan may claim, as a fraction of the part's largest extent.
+SYMMETRY_TOLERANCE_FRACTION = 0.01
+#: Surface points tested when verifying a symmetry claim.
+SYMMETRY_SAMPLES = 2000
+
+
+def verify_symmetry(doc: dict, rotation: np.ndarray, tolerance: float, mesh) -> None:
+    """The claimed rotation ``S`` (object frame, about O) maps the surface onto itself.
+
+    Seeded surface points, turned by ``S`` and by ``S⁻¹``, must lie within ``tolerance``
+    of the surface (exact point-to-triangle distances, trimesh), and the tolerance may
+    be at most :data:`SYMMETRY_TOLERANCE_FRACTION` of the part's largest extent.
+    """
+    import trimesh  # only here: the rest of the checker needs numpy and scipy only
+
+    if mesh is None:
+        raise PlanCheckError(
+            "the plan claims its goal up to a symmetry of the part: give the mesh to verify it"
+        )
+    if not isinstance(mesh, trimesh.Trimesh):
+        mesh = trimesh.load(mesh, force="mesh", process=False)
+    vertices = np.asarray(mesh.vertices, dtype=float) - np.asarray(
+        doc["object"]["center"], dtype=float
+    )
+    surface = trimesh.Trimesh(vertices, np.asarray(mesh.faces), process=False)
+    size = float(np.max(np.ptp(vertices, axis=0)))
+    if not 0.0 <= tolerance <= SYMMETRY_TOLERANCE_FRACTION * size * (1 + 1e-9):
+        raise PlanCheckError(
+            f"symmetry tolerance {tolerance:.3g} µm exceeds "
+            f"{SYMMETRY_TOLERANCE_FRACTION:g} of the part's size ({size:.3g} µm)"
+        )
+    rng = np.random.default_rng(12345)
+    area = np.asarray(surface.area_faces)
+    face = rng.choice(len(area), size=SYMMETRY_SAMPLES, p=area / area.sum())
+    u, v = rng.random(SYMMETRY_SAMPLES), rng.random(SYMMETRY_SAMPLES)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    tri = np.asarray(surface.triangles)[face]
+    pts = tri[:, 0] + u[:, None] * (tri[:, 1] - tri[:, 0]) + v[:, None] * (tri[:, 2] - tri[:, 0])
+    turn = Rotation.from_quat(rotation)
+    for moved in (turn.apply(pts), turn.inv().apply(pts)):
+        _, dist, _ = trimesh.proximity.closest_point(surface, moved)
+        if float(np.max(dist)) > tolerance + 1e-9:
+            raise PlanCheckError(
+                f"the claimed symmetry moves the surface by up to {np.max(dist):.3g} µm, "
+                f"more than its tolerance {tolerance:.3g} µm"
+            )
 
 
 def _check_forces(forces, grasp, R, P, N, c_det, mu, f_max, f_po, where):

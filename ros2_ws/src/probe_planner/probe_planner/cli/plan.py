@@ -70,6 +70,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--probes", type=Path, default=None, help="probe layout YAML")
     p.add_argument("--time-limit", type=float, default=None, help="search time limit [s]")
     p.add_argument(
+        "--goal-symmetry",
+        choices=(
+            "auto",
+            "none",
+        ),  # core.request.GOAL_SYMMETRY_MODES (not imported: --help stays light)
+        default="auto",
+        help="auto (default): end at the cheapest orientation equivalent to the goal under "
+        "the part's rotational symmetry, detected on its surface (none when it has none); "
+        "none: the goal as given",
+    )
+    p.add_argument(
+        "--goal-tolerance-deg",
+        type=float,
+        default=0.0,
+        help="the plan may end within this angle of the goal [deg] (default 0: exact)",
+    )
+    p.add_argument(
         "--output",
         type=Path,
         default=None,
@@ -133,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
             goal_position=args.goal_position or args.start_position,
             start_grasp=args.start_grasp,
             time_limit=args.time_limit,
+            goal_tolerance=math.radians(args.goal_tolerance_deg),
+            goal_symmetry=args.goal_symmetry,
         )
         plan = planner.plan(request)
     except NoPathError as exc:

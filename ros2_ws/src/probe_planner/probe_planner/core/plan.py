@@ -198,6 +198,17 @@ class Plan:
         What the loader repaired or assumed about the mesh (``ObjectModel.repairs``: a
         filled hole, an open surface planned with its centre of mass bounded); JSON
         ``object.repairs``.
+    goal_tolerance : float
+        The request's goal tolerance [rad]: the plan ends within it of the goal (or of the
+        equivalent goal below); JSON ``goal.tolerance``.
+    goal_reached : Quat or None
+        The orientation the plan ends at (None: exactly the goal); JSON ``goal.reached``,
+        with its angle to the goal as ``goal.error`` [rad].
+    goal_symmetry : dict or None
+        When the plan ends at an orientation equivalent to the goal under the part's
+        symmetry: ``{"mode", "kind", "rotation": [x, y, z, w] (object frame S; the plan
+        ends at R_goal · S), "equivalent_orientations", "tolerance_um", "description"}``
+        (JSON ``goal.symmetry``), so that a checker can verify the claim on the mesh.
     stats : dict
         Planning statistics (time, nodes expanded, graph sizes).
     """
@@ -219,6 +230,9 @@ class Plan:
     steps: tuple[Step, ...]
     mesh_sha256: str = ""
     mesh_repairs: tuple[str, ...] = ()
+    goal_tolerance: float = 0.0
+    goal_reached: Quat | None = None
+    goal_symmetry: dict | None = None
     stats: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
@@ -273,6 +287,18 @@ class Plan:
             lines.append(f"  planning time: {self.stats['planning_time_s'] * 1e3:.1f} ms")
         for repair in self.mesh_repairs:
             lines.append(f"  mesh: {repair}")
+        if self.goal_symmetry is not None:
+            q = ", ".join(f"{v:+.4f}" for v in self.goal_symmetry["rotation"])
+            lines.append(
+                f"  goal reached up to symmetry: R_goal · S, S = [{q}] "
+                f"({self.goal_symmetry['description']})"
+            )
+        if self.goal_tolerance > 0:
+            err = math.degrees(_goal_error(self))
+            lines.append(
+                f"  goal tolerance {math.degrees(self.goal_tolerance):.2f} deg: "
+                f"ends {err:.2f} deg from the goal"
+            )
         lines.append(f"  start grasp {self.start_grasp.to_list()}")
         for i, s in enumerate(self.steps, 1):
             if s.kind is StepKind.ROTATE:
@@ -348,6 +374,35 @@ def _step_to_dict(step: Step) -> dict:
     }
 
 
+def _goal_error(plan: Plan) -> float:
+    """Geodesic angle [rad] between where the plan ends and the goal it aims at (the
+    equivalent goal ``R_goal · S`` when a symmetry is claimed)."""
+    if plan.goal_reached is None:
+        return 0.0
+    goal = object_rotation(plan.goal_orientation)
+    if plan.goal_symmetry is not None:
+        goal = goal * object_rotation(plan.goal_symmetry["rotation"])
+    return float((object_rotation(plan.goal_reached) * goal.inv()).magnitude())
+
+
+def goal_summary(plan: Plan) -> str:
+    """``"; ..."`` clauses saying how the plan meets its goal when not exactly ("" if it
+    does): the symmetry rotation used, the final orientation error under a tolerance."""
+    out = ""
+    if plan.goal_symmetry is not None:
+        q = ", ".join(f"{v:.4f}" for v in plan.goal_symmetry["rotation"])
+        out += (
+            f"; goal reached up to the part's symmetry: R_goal · S, S = [{q}] "
+            f"({plan.goal_symmetry['description']})"
+        )
+    if plan.goal_tolerance > 0:
+        out += (
+            f"; ends {math.degrees(_goal_error(plan)):.2f} deg from the goal "
+            f"(tolerance {math.degrees(plan.goal_tolerance):.2f} deg)"
+        )
+    return out
+
+
 def plan_to_dict(plan: Plan) -> dict:
     """The ``probe-plan/1`` document of a plan (plain JSON types)."""
     p = plan.params
@@ -387,6 +442,13 @@ def plan_to_dict(plan: Plan) -> dict:
         "goal": {
             "orientation": list(plan.goal_orientation),
             "position": list(plan.goal_position),
+            "tolerance": plan.goal_tolerance,
+            **(
+                {}
+                if plan.goal_reached is None
+                else {"reached": list(plan.goal_reached), "error": _goal_error(plan)}
+            ),
+            "symmetry": plan.goal_symmetry,
         },
         "steps": [_step_to_dict(s) for s in plan.steps],
         "cost": {
@@ -486,6 +548,11 @@ def plan_from_dict(doc: dict) -> Plan:
             steps=tuple(_step_from_dict(s, i) for i, s in enumerate(doc["steps"])),
             mesh_sha256=str(doc["object"].get("mesh_sha256", "")),
             mesh_repairs=tuple(str(r) for r in doc["object"].get("repairs", ())),
+            goal_tolerance=float(doc["goal"].get("tolerance", 0.0)),
+            goal_reached=(
+                _quat(doc["goal"]["reached"], "goal.reached") if "reached" in doc["goal"] else None
+            ),
+            goal_symmetry=doc["goal"].get("symmetry"),
             stats=dict(doc.get("stats", {})),
         )
     except KeyError as exc:

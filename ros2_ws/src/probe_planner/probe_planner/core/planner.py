@@ -21,7 +21,7 @@ from __future__ import annotations
 import itertools
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -62,6 +62,7 @@ from probe_planner.core.plan import (
 )
 from probe_planner.core.request import PlanRequest
 from probe_planner.core.search import GraphHeuristic, JoinedQuery, SearchWorkspace, astar
+from probe_planner.core.symmetry import Symmetry, detect_symmetry
 
 #: Gait force solutions a planner keeps (each a few hundred bytes).
 _FORCE_CACHE_SIZE = 20_000
@@ -89,6 +90,11 @@ class _Query:
     # The join's rotations were not checked (Planner.plan checks those of its path): the
     # start and the goal orientations as matrices, shape (3, 3) each.
     unchecked: tuple | None = None
+    # Targets from this index on end within the goal tolerance, without a final rotation.
+    tolerance_from: int = -1
+    # With a goal tolerance, targets below this index rotate toward the goal only until
+    # they are within the tolerance (their terminal cost is angle − tolerance).
+    partial_before: int = 0
 
     @property
     def n_base(self) -> int:
@@ -273,6 +279,7 @@ class Planner:
         self._lock = threading.Lock()
         self._workspace = SearchWorkspace()
         self._forces: dict[tuple, np.ndarray | None] = {}  # see _pulloff_forces
+        self._symmetry: Symmetry | None = None
         self.oset = self.graph.orientations
         self.catalogue = self.graph.catalogue
         # Nodes are sorted by orientation: ranges give each orientation's grasps.
@@ -633,6 +640,23 @@ class Planner:
             target_cost.append(cost_more)
             tails = _PatchTails(n_done, *tail_more)
 
+        tol = float(request.goal_tolerance)
+        tolerance_from = -1
+        partial_before = len(targets[0]) + len(targets[1]) if tol > 0 else 0
+        if tol > 0:
+            # The rotation into the goal may stop once within the tolerance (a part of a
+            # feasible rotation is feasible), and anywhere within it ends the plan.
+            target_cost[0] = np.maximum(target_cost[0] - tol, 0.0)
+            target_cost[1] = np.maximum(target_cost[1] - tol, 0.0)
+            tolerance_from = sum(len(t) for t in targets)
+            close = np.flatnonzero(angle_between(self.oset.quaternions, q_g) <= tol)
+            lo_hi = [np.arange(self._orient_start[o], self._orient_start[o + 1]) for o in close]
+            close_temp = np.flatnonzero(angle_between(temp_q, q_g) <= tol)
+            temp_nodes = [offset[j] + np.arange(sizes[j]) for j in close_temp]
+            within = np.concatenate([np.zeros(0, np.int64), *lo_hi, *temp_nodes])
+            targets.append(within.astype(np.int64))
+            target_cost.append(np.zeros(len(within)))
+
         targets_arr = np.concatenate(targets).astype(np.int64)
         n_held = len(held_rows)
         if n_held:
@@ -659,7 +683,9 @@ class Planner:
         keys = self._assignment_keys
         one, two, target_grasp = assignment_tables(keys, target_rows, cell.n_contacts)
         heuristic = GraphHeuristic(
-            h_orient=angle_between(self.oset.quaternions, q_g),
+            # With a goal tolerance the angle still to turn is at least angle − tol: still
+            # 1-Lipschitz in the orientation, so consistent.
+            h_orient=np.maximum(angle_between(self.oset.quaternions, q_g) - tol, 0.0),
             node_orient=g.node_orient,
             node_grasp=g.node_grasp,
             gait_cost=float(self.params.gait_cost),
@@ -670,13 +696,14 @@ class Planner:
         )
         temp_shared = shared_from_tables(keys[temp_grasp], one, two, target_grasp[temp_grasp])
         h_tail = np.empty(n_total - n_base)
-        h_tail[:n_temp] = angle_between(temp_q, q_g)[temp_layer] + self.params.gait_cost * (
-            3 - temp_shared
-        )
+        h_tail[:n_temp] = np.maximum(angle_between(temp_q, q_g) - tol, 0.0)[
+            temp_layer
+        ] + self.params.gait_cost * (3 - temp_shared)
         if n_held:
             # one gait at least precedes any target grasp (they are not eligible)
             held_shared = shared_from_tables(keys[held_rows], one, two, target_grasp[held_rows])
-            h_tail[n_temp : n_temp + n_held] = angle_between(q_s[None], q_g)[0] + np.maximum(
+            h_start = max(float(angle_between(q_s[None], q_g)[0]) - tol, 0.0)
+            h_tail[n_temp : n_temp + n_held] = h_start + np.maximum(
                 self.params.gait_cost * (3 - held_shared), self.params.gait_cost
             )
         super_source = -1
@@ -698,7 +725,18 @@ class Planner:
             target_cost=np.concatenate(target_cost),
         )
         unchecked = None if check else (temp_R, R_g)
-        return _Query(qg, g, temp_q, tail_layer, tail_grasp, super_source, tails, unchecked)
+        return _Query(
+            qg,
+            g,
+            temp_q,
+            tail_layer,
+            tail_grasp,
+            super_source,
+            tails,
+            unchecked,
+            tolerance_from,
+            partial_before,
+        )
 
     def _regrasp_edges(self, held_row: int, R: np.ndarray, start_rows: np.ndarray):
         """Finger gaits at ``R`` from an ineligible grasp in hand to eligible grasps.
@@ -850,11 +888,77 @@ class Planner:
         """
         with self._lock:  # the query buffers and the search workspace are shared
             try:
+                if request.goal_symmetry == "auto":
+                    return self._plan_symmetric(request)
                 return self._plan(request)
             except NoPathError as exc:
                 if exc.diagnosis is not None:
                     raise
-                raise diagnosis.with_diagnosis(self, request, exc) from exc
+                raise diagnosis.with_diagnosis(
+                    self, replace(request, goal_symmetry="none"), exc
+                ) from exc
+
+    @property
+    def symmetry(self) -> Symmetry:
+        """The part's rotational symmetry (detected once, geometrically, seeded)."""
+        if self._symmetry is None:
+            rng = np.random.default_rng(self.params.contact_seed)
+            self._symmetry = detect_symmetry(self.obj, rng)
+        return self._symmetry
+
+    def _plan_symmetric(self, request: PlanRequest) -> Plan:
+        """The cheapest plan to any orientation equivalent to the goal under the part's
+        symmetry: ``R_goal · S`` for every symmetry rotation ``S`` (object frame).
+
+        Each equivalent goal is planned exactly (the plans are optimal on their query
+        graphs); goals are tried in the order of their angle from the start, which
+        bounds any plan's cost from below, and skipped once that bound reaches the best
+        cost found, so the answer is the cheapest over all of them.
+        """
+        sym = self.symmetry
+        plain = replace(request, goal_symmetry="none")
+        if sym.n == 1:
+            plan = self._plan(plain)
+            return replace(plan, stats=dict(plan.stats, goal_symmetry=sym.describe()))
+        goal = Rotation.from_quat(request.goal_orientation)
+        goals = (goal * Rotation.from_quat(sym.rotations)).as_quat()  # (m, 4)
+        bound = angle_between(goals, np.asarray(request.start_orientation))
+        best: tuple[Plan, int] | None = None
+        first_error: NoPathError | None = None
+        for i in np.argsort(bound, kind="stable"):
+            if best is not None and bound[i] >= best[0].cost_total:
+                break
+            try:
+                plan = self._plan(replace(plain, goal_orientation=tuple(goals[i])))
+            except NoPathError as exc:
+                if i == 0:
+                    first_error = exc
+                continue
+            if best is None or plan.cost_total < best[0].cost_total - 1e-12:
+                best = (plan, int(i))
+        if best is None:
+            if first_error is None:
+                first_error = NoPathError("no equivalent goal orientation is reachable")
+            raise first_error
+        plan, i = best
+        if i == 0:  # the goal itself was the cheapest: an exact plan, nothing to claim
+            return replace(plan, stats=dict(plan.stats, goal_symmetry=sym.describe()))
+        claim = {
+            "mode": "auto",
+            "kind": sym.kind,
+            "rotation": [float(x) for x in sym.rotations[i]],
+            "equivalent_orientations": int(sym.n),
+            "tolerance_um": float(sym.tolerance),
+            "description": sym.describe(),
+        }
+        error = float(angle_between(np.asarray(plan.goal_reached)[None], goals[i])[0])
+        stats = dict(plan.stats, goal_error_rad=error, symmetry_goals_tried=int(sym.n))
+        return replace(
+            plan,
+            goal_orientation=request.goal_orientation,
+            goal_symmetry=claim,
+            stats=stats,
+        )
 
     def _search(self, request: PlanRequest, t0: float):
         """Build the query graph and search it; on NO_PATH once more with the wider join."""
@@ -884,7 +988,9 @@ class Planner:
         query, result, t_query, connect_k, how = self._search(request, t0)
         path = result.path[1:] if result.path[0] == query.super_source else result.path
         path = tuple(path) + query.target_tails.get(result.target_index, ())
-        steps = self._steps(request, query, path)
+        within = 0 <= query.tolerance_from <= result.target_index
+        partial = result.target_index < query.partial_before
+        steps, q_end = self._steps(request, query, path, rotate_to_goal=not within, partial=partial)
         grasp0 = Grasp(tuple(int(c) for c in self.catalogue.contacts[query.grasp_of(path[0])]))
         stats = {
             "planning_time_s": time.perf_counter() - t0,
@@ -898,6 +1004,9 @@ class Planner:
             # The plan runs through the local patch around the start or the goal.
             "join_patch": any(query.orient_key_of(v) > self.oset.n_orientations for v in path),
             "search_cost": result.cost,
+            "goal_error_rad": float(
+                angle_between(q_end[None], np.asarray(request.goal_orientation))[0]
+            ),
             "graph": self.graph.stats.to_dict(),
         }
         plan = Plan(
@@ -918,11 +1027,23 @@ class Planner:
             goal_orientation=request.goal_orientation,
             goal_position=request.goal_position,
             steps=tuple(steps),
+            goal_tolerance=request.goal_tolerance,
+            goal_reached=tuple(float(x) for x in q_end),
             stats=stats,
         )
         return plan
 
-    def _steps(self, request: PlanRequest, query: _Query, path: tuple[int, ...]) -> list:
+    def _steps(
+        self,
+        request: PlanRequest,
+        query: _Query,
+        path: tuple[int, ...],
+        rotate_to_goal: bool = True,
+        partial: bool = False,
+    ) -> tuple[list, np.ndarray]:
+        """The steps of a node path, and the orientation the plan ends at ``[x, y, z, w]``
+        (the goal; with ``rotate_to_goal`` False the path's last orientation, within the
+        goal tolerance; with ``partial`` the final rotation stops at the tolerance)."""
         cat = self.catalogue
         pos = request.start_position
         steps = []
@@ -938,8 +1059,23 @@ class Planner:
                 q_before = np.asarray(steps[-1].orientation_after)
         last = path[-1]
         q_goal = np.asarray(request.goal_orientation)
-        if angle_between(q_before[None], q_goal)[0] > 1e-12:
+        if partial:
+            # Toward the goal along the checked rotation, as far as the tolerance needs.
+            turn = Rotation.from_quat(q_goal) * Rotation.from_quat(q_before).inv()
+            left = turn.magnitude() - request.goal_tolerance
+            q_goal = (
+                (
+                    Rotation.from_rotvec(turn.as_rotvec() * (left / turn.magnitude()))
+                    * Rotation.from_quat(q_before)
+                ).as_quat()
+                if left > 1e-12
+                else q_before
+            )
+        if not rotate_to_goal:
+            q_goal = q_before
+        elif angle_between(q_before[None], q_goal)[0] > 1e-12:
             steps.append(self._rotate_step(q_before, q_goal, query.grasp_of(last), pos))
+            q_goal = np.asarray(steps[-1].orientation_after)
         if np.linalg.norm(np.subtract(request.goal_position, request.start_position)) > 0:
             grasp = Grasp(tuple(int(c) for c in cat.contacts[query.grasp_of(last)]))
             steps.append(
@@ -953,7 +1089,7 @@ class Planner:
                     ),
                 )
             )
-        return steps
+        return steps, q_goal
 
     def _rotate_step(self, q_before, q_after, grasp_row: int, pos) -> RotateStep:
         r_before = Rotation.from_quat(q_before)

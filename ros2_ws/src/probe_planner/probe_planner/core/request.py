@@ -13,7 +13,10 @@ from probe_common.rotations import checked_quaternion
 from probe_planner.core.errors import InvalidRequestError
 from probe_planner.core.plan import Grasp, checked_vec3
 
-__all__ = ["PlanRequest"]
+__all__ = ["GOAL_SYMMETRY_MODES", "PlanRequest"]
+
+#: Values of ``PlanRequest.goal_symmetry``.
+GOAL_SYMMETRY_MODES = ("none", "auto")
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,13 @@ class PlanRequest:
         collides) detaches while the idle one attaches, after one good probe has moved
         first if needed — and goes on from that grasp. False: an ineligible start grasp is
         refused (``INELIGIBLE_GRASP``).
+    goal_tolerance : float
+        The plan may end anywhere within this geodesic angle of the goal [rad]; 0 (the
+        default) is exact.
+    goal_symmetry : str
+        ``"none"`` (the default here): the goal orientation as given; ``"auto"``: any
+        orientation equivalent to it under the part's rotational symmetry (detected
+        geometrically, :mod:`probe_planner.core.symmetry`), the cheapest one.
     """
 
     start_orientation: tuple[float, float, float, float]
@@ -47,6 +57,8 @@ class PlanRequest:
     start_grasp: tuple[int, int, int, int] | None = None
     time_limit: float | None = None
     regrasp: bool = False
+    goal_tolerance: float = 0.0
+    goal_symmetry: str = "none"
 
     def __post_init__(self) -> None:
         object.__setattr__(
@@ -65,3 +77,18 @@ class PlanRequest:
             math.isfinite(self.time_limit) and self.time_limit > 0
         ):
             raise InvalidRequestError(f"time_limit must be > 0 s, got {self.time_limit!r}")
+        tol = self.goal_tolerance
+        if (
+            isinstance(tol, bool)
+            or not isinstance(tol, (int, float))
+            or not (math.isfinite(tol) and 0.0 <= tol < math.pi)
+        ):
+            raise InvalidRequestError(
+                f"goal_tolerance must be an angle in [0, π) rad, got {self.goal_tolerance!r}"
+            )
+        object.__setattr__(self, "goal_tolerance", float(tol))
+        if self.goal_symmetry not in GOAL_SYMMETRY_MODES:
+            raise InvalidRequestError(
+                f"goal_symmetry must be one of {', '.join(GOAL_SYMMETRY_MODES)}, "
+                f"got {self.goal_symmetry!r}"
+            )
