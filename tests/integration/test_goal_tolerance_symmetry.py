@@ -99,6 +99,9 @@ def test_goal_symmetry_plans_to_the_cheapest_equivalent_and_is_verified(hex_plan
         cheaper += p1.cost_total < p0.cost_total - 1e-9
         doc = json.loads(plan_to_json(p1))
         claim = doc["goal"]["symmetry"]
+        if claim is None:  # the goal itself was the cheapest: an exact plan
+            plan_checker(doc)
+            continue
         assert claim["mode"] == "auto" and claim["equivalent_orientations"] == 12
         with pytest.raises(PlanCheckError, match="give the mesh"):
             plan_checker(doc)
