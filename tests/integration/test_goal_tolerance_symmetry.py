@@ -12,13 +12,13 @@ from scipy.spatial.transform import Rotation
 from shapely.geometry import Polygon
 
 from probe_common.probes import default_probe_set
+from probe_planner.analysis.reach import haar_pairs
 from probe_planner.core.errors import InvalidRequestError, NoPathError
 from probe_planner.core.mesh import load_object
 from probe_planner.core.objects import load_bundled
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.plan import plan_from_json, plan_to_json
 from probe_planner.core.planner import Planner
-from probe_planner.core.reach import haar_pairs
 from probe_planner.core.request import PlanRequest
 from probe_planner.core.solids import extrude, finish_mesh
 from probe_tools.plan_check import PlanCheckError
