@@ -67,7 +67,11 @@ def test_without_a_camera_a_goal_ends_aborted_naming_the_topic_or_runs_open_loop
     assert status == GoalStatus.STATUS_SUCCEEDED, (result.reason, cell.logs())
     assert result.success and result.final_error == -1.0  # nothing measured it
     assert result.reason.startswith(f"open loop: no measurement on {topic}"), result.reason
-    assert any(s.state == ExecutionStatus.STATE_SUCCEEDED for s in statuses)
+    cell.ros.wait_for(
+        lambda: any(s.state == ExecutionStatus.STATE_SUCCEEDED for s in statuses),
+        30,
+        "the driver's SUCCEEDED status (another topic than the result)",
+    )
 
 
 def test_goals_keep_the_grasp_across_failures_and_a_reached_goal_succeeds_at_once(live_cell):

@@ -71,6 +71,11 @@ class VisionSimNode(Node):
 
     def _on_truth(self, msg: PoseStamped) -> None:
         stamp = ns_from_stamp(msg.header.stamp)
+        if stamp < self._last_stamp:
+            # The truth's clock went back: a restarted driver's sim time starts anew.
+            # Without a reset every later truth would be "older" and never measured.
+            self._delay = DelayLine(self.profile.vision_latency_s)
+            self._last_stamp = -1
         position, orientation = pose_from_msg(msg.pose)
         self._delay.push(stamp, (msg.header, position, orientation))
 
