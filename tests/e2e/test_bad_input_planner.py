@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import PlannerProcess, planner_process
+from helpers.ros import PlannerProcess, planner_process
 from scipy.spatial.transform import Rotation
 
 pytestmark = [pytest.mark.ros, pytest.mark.timeout(120)]

@@ -14,7 +14,9 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REPO_ROOT, require_module, wait_for
+from helpers.imports import require_module
+from helpers.ros import wait_for
+from helpers.tiers import REPO_ROOT
 
 from probe_tools.processes import child_env
 
@@ -81,7 +83,7 @@ def test_demo_review_page_in_a_headless_browser(demo):
     request leaving the file, step labels apart, and under 3 MB."""
     import json
 
-    from conftest import boxes_overlap, check_review_page, mesh_colour_share
+    from helpers.review import boxes_overlap, check_review_page, mesh_colour_share
 
     page = demo[0] / "review" / "index.html"
     assert page.stat().st_size < 3 * 1024 * 1024
@@ -266,7 +268,8 @@ def test_demo_recording_is_rosbag2_complete_and_on_the_motions_time(demo):
         m.phase == 2 and re.fullmatch(r"step \d+ of \d+ \(\w+\)", m.message) for _, m in executing
     )
 
-    rosbag2 = pytest.importorskip("rosbags.rosbag2")
+    import rosbags.rosbag2 as rosbag2
+
     with rosbag2.Reader(path) as reader:
         assert {c.topic for c in reader.connections} == set(channels)
         assert all(c.ext.offered_qos_profiles for c in reader.connections)

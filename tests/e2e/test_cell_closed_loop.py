@@ -15,7 +15,8 @@ import subprocess
 import sys
 
 import pytest
-from conftest import REPO_ROOT, require_module
+from helpers.imports import require_module
+from helpers.tiers import REPO_ROOT
 
 from probe_tools.processes import child_env
 

@@ -19,6 +19,9 @@ import signal
 import time
 
 import pytest
+from helpers.imports import require_module
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 
@@ -82,7 +85,9 @@ def test_the_camera_stopping_mid_goal_stops_the_plan_and_ends_the_goal(live_cell
 
     cell = live_cell
     statuses: list = []
-    cell.node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 500)
+    cell.node.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 500
+    )
     _start(cell, tmp_path, measurement_timeout_s=2.0)
     feedback: list = []
     handle = cell.send(cell.goal(), feedback)

@@ -15,7 +15,9 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import CAM_GOAL, action_handshake, require_module
+from helpers.imports import require_module
+from helpers.live_cell import action_handshake
+from helpers.plans import CAM_GOAL
 from scipy.spatial.transform import Rotation
 
 interfaces = require_module("probe_common.ros.interfaces")
@@ -32,7 +34,7 @@ def _main(module: str) -> list[str]:
 def test_a_slip_mid_plan_is_detected_replanned_and_the_goal_reached(
     ros_context, python_process, tmp_path
 ):
-    pytest.importorskip("probe_msgs.action")
+    require_module("probe_msgs.action")
     from action_msgs.msg import GoalStatus
     from geometry_msgs.msg import PoseStamped, Quaternion
     from probe_msgs.action import Reorient

@@ -14,7 +14,7 @@ import signal
 
 import numpy as np
 import pytest
-from conftest import wait_for
+from helpers.ros import wait_for
 from scipy.spatial.transform import Rotation
 
 from probe_common.stamps import ns_from_stamp

@@ -30,7 +30,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import require_module
+from helpers.imports import require_module
 
 from probe_common.stamps import ns_from_stamp
 

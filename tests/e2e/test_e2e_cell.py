@@ -12,7 +12,8 @@ import signal
 
 import numpy as np
 import pytest
-from conftest import plan_service_handshake, require_module
+from helpers.imports import require_module
+from helpers.ros import plan_service_handshake
 from scipy.spatial.transform import Rotation
 
 interfaces = require_module("probe_common.ros.interfaces")
@@ -41,8 +42,7 @@ def _read(path):
 
 
 def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
-    ros_import = pytest.importorskip
-    ros_import("probe_msgs.srv")
+    require_module("probe_msgs.srv")
     from geometry_msgs.msg import PoseArray, Quaternion
     from probe_msgs.msg import ExecutionStatus, ManipulationPlan
     from probe_msgs.srv import Plan as PlanSrv

@@ -23,7 +23,8 @@ import time
 
 import numpy as np
 import pytest
-from conftest import require_module, wait_for
+from helpers.imports import require_module
+from helpers.ros import wait_for
 
 from probe_driver.errors import DriverConfigError
 from probe_driver_sim.driver import (

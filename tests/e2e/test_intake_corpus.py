@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
-from conftest import planner_process
+from helpers.ros import planner_process
 
 from probe_planner.cli.plan import main as probe_plan
 from probe_planner.core.objects import make_cam

@@ -12,7 +12,10 @@ from __future__ import annotations
 import itertools
 
 import pytest
-from conftest import CAM_GOAL
+from helpers.imports import require_module
+from helpers.plans import CAM_GOAL
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 
@@ -38,7 +41,9 @@ def test_without_a_camera_a_goal_ends_aborted_naming_the_topic_or_runs_open_loop
 
     cell = live_cell
     statuses: list = []
-    cell.node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 500)
+    cell.node.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 500
+    )
     cell.run("planner")
     cell.run("driver")
     cell.run("executive", measurement_timeout_s=2.0)
@@ -81,8 +86,10 @@ def test_goals_keep_the_grasp_across_failures_and_a_reached_goal_succeeds_at_onc
     cell = live_cell
     statuses: list = []
     plans: list = []
-    cell.node.create_subscription(ExecutionStatus, "execution_status", statuses.append, 1000)
-    cell.node.create_subscription(ManipulationPlan, "execute", plans.append, 10)
+    cell.node.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 1000
+    )
+    cell.node.create_subscription(ManipulationPlan, interfaces.EXECUTE_TOPIC, plans.append, 10)
     cell.run("planner")
     cell.run("driver")
     cell.run("vision")

@@ -16,7 +16,7 @@ import signal
 import time
 
 import pytest
-from conftest import require_module
+from helpers.imports import require_module
 from mcap.reader import make_reader
 
 from probe_cell.errors import RecordingError
@@ -26,6 +26,7 @@ from probe_cell.mcap_io.reader import (
     read_attachments,
     read_metadata,
 )
+from probe_cell.mcap_io.recover import recover
 from probe_cell.rosbag2_qos import parse_offered_qos_profiles
 
 interfaces = require_module("probe_common.ros.interfaces")
@@ -213,7 +214,7 @@ def test_round_trip_of_every_cell_topic(ros_context, msgs):
 def test_unknown_type_is_resolved_from_the_graph(ros_context, msgs):
     from probe_cell.recorder import McapRecorder
 
-    std_msgs = pytest.importorskip("std_msgs.msg")
+    std_msgs = require_module("std_msgs.msg")
     recorder_node = ros_context.create_node("recorder_graph")
     source = ros_context.create_node("chatter")
     out = io.BytesIO()
@@ -245,9 +246,10 @@ def test_recorder_refuses_relative_topics(ros_context, msgs):
 def _stream_until_signal(ros_context, msgs, python_process, tmp_path, sig: int):
     """Run ``probe-recorder`` in a child, publish numbered tip poses, signal it mid-stream.
 
-    The stream: ~200 Hz for 1 s, a 1 s pause (every chunk so far is then older than the
-    0.2 s flush interval, so it is on disk), then a burst of 20 messages, the signal, and
-    20 more. Returns (path, messages before the burst, messages before the signal, child).
+    The stream: ~200 Hz for 1 s, a pause until every chunk so far is on disk (older than
+    the 0.2 s flush interval, the recorder has written it out), then a burst of 20
+    messages, the signal, and 20 more. Returns (path, messages before the burst, messages
+    before the signal, child).
     """
     g = msgs["geometry"]
     from probe_cell.recorder import recording_qos
@@ -291,7 +293,14 @@ def _stream_until_signal(ros_context, msgs, python_process, tmp_path, sig: int):
         publish()
         ros_context.executor.spin_once(timeout_sec=0.005)
     before_burst = published
-    time.sleep(1.0)
+    # Every chunk so far must be on disk before the burst (the recorder closes a chunk
+    # once it is older than the 0.2 s flush interval): wait until a recovery of the file
+    # as it stands holds every message sent so far.
+    ros_context.wait_for(
+        lambda: _messages_on_disk(path) >= before_burst,
+        20.0,
+        "every message before the burst to be on disk",
+    )
     for _ in range(20):
         publish()
     at_signal = published
@@ -300,6 +309,11 @@ def _stream_until_signal(ros_context, msgs, python_process, tmp_path, sig: int):
         publish()
     child.popen.wait(timeout=15)
     return path, before_burst, at_signal, child
+
+
+def _messages_on_disk(path) -> int:
+    """Messages in the complete chunks of ``path`` as it stands (what a crash would keep)."""
+    return recover(path.read_bytes(), io.BytesIO()).messages
 
 
 def _indices(source) -> list[int]:

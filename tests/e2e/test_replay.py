@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import wait_for
+from helpers.ros import wait_for
 
 from probe_cell.errors import RecordingError
 from probe_cell.mcap_io.writer import CdrMcapWriter

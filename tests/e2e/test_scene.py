@@ -15,7 +15,8 @@ import uuid
 
 import numpy as np
 import pytest
-from conftest import plan_service_handshake, require_module
+from helpers.imports import require_module
+from helpers.ros import plan_service_handshake
 from scipy.spatial.transform import Rotation
 
 from probe_cell.scene import (

@@ -17,6 +17,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from helpers.imports import require_module
 from scipy.spatial.transform import Rotation
 
 from probe_common.cones import cones_intersect
@@ -104,8 +105,7 @@ GRAZING_GOAL = (0.58146245756191, 0.7079557950784923, -0.32672988313802653, -0.2
 
 
 def _real_plans(name, n_goals, tmp_path_factory, extra_goals=()):
-    require = pytest.importorskip
-    require("probe_msgs.msg")
+    require_module("probe_msgs.msg")
     from probe_common.probes import default_probe_set
     from probe_planner.core.errors import NoPathError
     from probe_planner.core.objects import load_bundled

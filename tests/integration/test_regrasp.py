@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import CAM_GOAL
+from helpers.plans import CAM_GOAL
 from scipy.spatial.transform import Rotation
 
 from probe_planner.core.errors import IneligibleGraspError

@@ -12,7 +12,7 @@ import re
 
 import numpy as np
 import pytest
-from conftest import boxes_overlap, check_review_page, mesh_colour_share
+from helpers.review import boxes_overlap, check_review_page, mesh_colour_share
 from mcap_ros2._dynamic import serialize_dynamic
 from PIL import Image
 from scipy.spatial.transform import Rotation
@@ -511,7 +511,8 @@ def test_review_page_in_a_headless_browser(review):
 
 
 def test_review_draws_the_mesh_when_the_plan_names_one(tmp_path):
-    trimesh = pytest.importorskip("trimesh")
+    import trimesh
+
     mesh_path = tmp_path / "cube.stl"
     trimesh.creation.box(extents=(100.0, 100.0, 100.0)).export(mesh_path)
     plan = _synthetic_plan(mesh=str(mesh_path))

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import require_module
+from helpers.imports import require_module
 
 from probe_driver_sim.synthetic import default_synthetic_plan, synthetic_plan
 

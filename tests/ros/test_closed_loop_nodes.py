@@ -13,7 +13,7 @@ import uuid
 
 import numpy as np
 import pytest
-from conftest import require_module
+from helpers.imports import require_module
 from scipy.spatial.transform import Rotation
 
 interfaces = require_module("probe_common.ros.interfaces")

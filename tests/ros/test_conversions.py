@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import require_module
+from helpers.imports import require_module
 from scipy.spatial.transform import Rotation
 
 pytestmark = pytest.mark.ros

@@ -13,6 +13,9 @@ from __future__ import annotations
 import math
 
 import pytest
+from helpers.imports import require_module
+
+interfaces = require_module("probe_common.ros.interfaces")
 
 pytestmark = pytest.mark.ros
 
@@ -174,7 +177,9 @@ def test_the_driver_applies_its_idle_status_rate_live(ros_context):
     cli = ParamCli(ros_context, f"{namespace}/{node.get_name()}")
     statuses: list = []
     listener = ros_context.create_node("status_listener", namespace=namespace)
-    listener.create_subscription(ExecutionStatus, "execution_status", statuses.append, 100)
+    listener.create_subscription(
+        ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 100
+    )
     ros_context.wait_for(lambda: len(statuses) >= 2, 30, "two idle statuses")
     # idle at 1 Hz: 20 statuses would take 20 s; at 50 Hz they take 0.4 s
     assert cli.set("idle_status_rate", 50.0).successful

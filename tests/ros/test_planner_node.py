@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from conftest import plan_service_handshake, require_module, wait_for
+from helpers.imports import require_module
+from helpers.ros import plan_service_handshake, wait_for
 from scipy.spatial.transform import Rotation
 
 interfaces = require_module("probe_common.ros.interfaces")
@@ -242,7 +243,6 @@ def test_the_message_fields_alone_describe_a_valid_plan(cell, plan_checker):
 
 
 def test_the_simulated_driver_accepts_the_plan(cell):
-    pytest.importorskip("probe_driver.validation")
     from probe_driver.conversions import driver_plan_from_msg
     from probe_driver.plan_records import DriverState
     from probe_driver.stages import home_tips_world

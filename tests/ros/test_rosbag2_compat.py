@@ -113,7 +113,7 @@ def _same_policies(a, b, *, lifespan: bool = True) -> None:
 
 
 def test_rosbags_reads_the_qos_of_every_channel(recording):
-    rosbags = pytest.importorskip("rosbags.rosbag2")
+    import rosbags.rosbag2 as rosbags
     from rosbags.interfaces import ConnectionExtRosbag2
 
     path, offered = recording

@@ -229,7 +229,7 @@ def test_a_plan_from_the_true_pose_is_re_seated_only_when_disturbed(
     assert held.holding and held.true_orientation is not None
     assert held.reseat_angle == pytest.approx(math.radians(15.0))
     # A replan from the true pose with the held grasp (what the executive asks for).
-    from conftest import CAM_GOAL, driver_plan_of
+    from helpers.plans import CAM_GOAL, driver_plan_of
 
     from probe_planner.core.request import PlanRequest
 

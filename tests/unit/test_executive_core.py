@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import CAM_GOAL
+from helpers.plans import CAM_GOAL
 from scipy.spatial.transform import Rotation
 
 from probe_common.execution import ExecutionState

@@ -4,7 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from conftest import TIER_MARKERS
+from helpers.tiers import (
+    REPOSITORY_UNIT_TESTS,
+    TIER_MARKERS,
+    UNIT_TESTS_BY_PACKAGE,
+    unit_test_paths,
+)
 
 TESTS = Path(__file__).resolve().parents[1]
 
@@ -15,3 +20,21 @@ def test_every_test_file_is_in_a_collected_tier(pytestconfig):
     assert folders == set(TIER_MARKERS), "a test file outside the tier folders"
     assert not folders & skipped, f"pytest does not collect {folders & skipped}"
     assert not list(TESTS.glob("test_*.py")), "test files belong in a tier folder"
+
+
+def test_every_unit_test_file_belongs_to_one_package_or_the_repository():
+    listed = [n for names in UNIT_TESTS_BY_PACKAGE.values() for n in names]
+    listed += list(REPOSITORY_UNIT_TESTS)
+    files = sorted(p.stem for p in (TESTS / "unit").glob("test_*.py"))
+    assert sorted(listed) == files  # each once, none missing, none stale
+
+
+def test_every_package_with_unit_tests_runs_them_under_colcon_test():
+    src = TESTS.parent / "ros2_ws" / "src"
+    for package in UNIT_TESTS_BY_PACKAGE:
+        runner = src / package / "test" / "test_unit_tier.py"
+        assert runner.is_file(), f"{package} has no {runner.relative_to(src)}"
+        assert f'PACKAGE = "{package}"' in runner.read_text()
+        setup = (src / package / "setup.py").read_text()
+        assert 'tests_require=["pytest"]' in setup, f"colcon test skips {package} without it"
+        assert all(path.is_file() for path in unit_test_paths(package))

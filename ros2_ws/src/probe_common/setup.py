@@ -18,6 +18,7 @@ setup(
     package_data={package_name: ["config/*.yaml"]},
     include_package_data=True,
     install_requires=["setuptools"],
+    tests_require=["pytest"],
     zip_safe=False,
     maintainer="Probe cell developers",
     maintainer_email="dev@example.invalid",

@@ -26,6 +26,7 @@ setup(
     },
     include_package_data=True,
     install_requires=["setuptools"],
+    tests_require=["pytest"],
     zip_safe=False,
     maintainer="Probe cell developers",
     maintainer_email="dev@example.invalid",
