@@ -39,7 +39,7 @@ from probe_common.ros.geometry_conversions import (
     vector3_msg_from_direction,
     vector3_msg_from_displacement,
 )
-from probe_common.units import UM_PER_M
+from probe_common.units import UM_PER_M, UN_PER_N
 from probe_driver.errors import PlanRejectedError
 from probe_driver.plan_records import DriverPlan, PlanStep
 from probe_driver.segments import MotionSample
@@ -184,8 +184,8 @@ def driver_plan_from_msg(msg: ManipulationPlan) -> DriverPlan:
         if any(c.normal.x or c.normal.y or c.normal.z for c in msg.contacts)
         else np.zeros((0, 3)),
         mu=float(msg.params.friction_coefficient),
-        f_max=float(msg.params.max_force) * UM_PER_M,
-        f_pulloff=float(msg.params.pulloff_force) * UM_PER_M,
+        f_max=float(msg.params.max_force) * UN_PER_N,
+        f_pulloff=float(msg.params.pulloff_force) * UN_PER_N,
     )
 
 

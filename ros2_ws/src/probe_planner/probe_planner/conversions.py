@@ -48,7 +48,6 @@ from std_msgs.msg import Header
 
 from probe_common.probes import N_PROBES
 from probe_common.ros.geometry_conversions import (
-    UM_PER_M,
     Quat,
     Vec3,
     direction_from_msg,
@@ -66,6 +65,7 @@ from probe_common.ros.geometry_conversions import (
 )
 from probe_common.rotations import checked_quaternion
 from probe_common.steps import StepKind
+from probe_common.units import UM_PER_M, UN_PER_N
 from probe_planner.core.diagnosis import NoPathDiagnosis
 from probe_planner.core.errors import ConfigError, InvalidRequestError
 from probe_planner.core.intake import UNITS
@@ -439,8 +439,8 @@ def params_msg_from_params(params: PlannerParams) -> PlannerParameters:
         half_angle=float(params.half_angle),
         margin=float(params.margin),
         friction_coefficient=float(params.mu),
-        max_force=float(params.f_max) / UM_PER_M,
-        pulloff_force=float(params.f_pulloff) / UM_PER_M,
+        max_force=float(params.f_max) / UN_PER_N,
+        pulloff_force=float(params.f_pulloff) / UN_PER_N,
         gait_cost=float(params.gait_cost),
         adhesion=adhesion_name(params.adhesion),
         sampling=params.sampling,
@@ -476,8 +476,8 @@ def params_from_msg(msg: PlannerParameters) -> PlannerParams:
             half_angle=float(msg.half_angle),
             margin=float(msg.margin),
             mu=float(msg.friction_coefficient),
-            f_max=float(msg.max_force) * UM_PER_M,
-            f_pulloff=float(msg.pulloff_force) * UM_PER_M,
+            f_max=float(msg.max_force) * UN_PER_N,
+            f_pulloff=float(msg.pulloff_force) * UN_PER_N,
             gait_cost=float(msg.gait_cost),
             adhesion=ADHESION_MODELS[msg.adhesion],
             sampling=str(msg.sampling),

@@ -59,6 +59,7 @@ from probe_tools import parts as parts_mod
 from probe_tools.bench_report import (
     fmt,
     fmt_int,
+    json_default,
     machine_info,
     machine_md,
     md_table,
@@ -1044,7 +1045,7 @@ def main_reach(args, argv: Sequence[str], clock: Progress) -> int:
         res.update(command=command, stamp=stamp)
         print(format_ablation(res))
         if args.json:
-            args.json.write_text(json.dumps(res, indent=1, default=_jsonable))
+            args.json.write_text(json.dumps(res, indent=1, default=json_default))
         if args.output is not None:
             _write_ablation_docs(res, args.output, command, stamp, clock)
         return 0
@@ -1052,7 +1053,7 @@ def main_reach(args, argv: Sequence[str], clock: Progress) -> int:
     res.update(command=command, stamp=stamp)
     print(format_reach(res))
     if args.json:
-        args.json.write_text(json.dumps(res, indent=1, default=_jsonable))
+        args.json.write_text(json.dumps(res, indent=1, default=json_default))
     if args.output is not None:
         _write_reach_docs(res, args.output, command, stamp, clock)
     t = totals(res["parts"])
@@ -1085,13 +1086,3 @@ def _write_reach_docs(res: dict, output: Path, command: str, stamp: str, clock) 
         f"{format_reach(res)}\n\n![reach per part](img/{img.name})\n",
     )
     clock(f"wrote {output / 'benchmarks.md'} and {img}")
-
-
-def _jsonable(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
