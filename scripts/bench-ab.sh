@@ -67,9 +67,9 @@ else
     git -C "$ref_tree" checkout --quiet --force --detach "$sha"
 fi
 echo "[bench-ab] setting up $ref's venv (first time: a minute or two)"
-PROBE_SETUP_NO_BROWSER=1 bash "$ref_tree/scripts/setup.sh"
+bash "$ref_tree/scripts/setup.sh"
 echo "[bench-ab] setting up this tree's venv"
-PROBE_SETUP_NO_BROWSER=1 bash "$repo/scripts/setup.sh"
+bash "$repo/scripts/setup.sh"
 
 run_dir=$(mktemp -d "$root/run-$(date +%Y%m%d-%H%M%S)-XXXX")
 here=$(git -C "$repo" rev-parse --short HEAD)

@@ -1,12 +1,14 @@
 #!/usr/bin/env bash
 # Run the demo: the whole cell in one process on a bundled object. It plans a 120°
-# reorientation of the "bracket" with finger gaits, executes it on the simulated four-probe
-# driver, records every topic to MCAP and renders the review (PNG timeline, GIF animation,
-# self-contained HTML page). Extra arguments go to probe-cell (see `probe-cell --help`).
+# reorientation of the "cam" (probe-cell's default object) with finger gaits, executes it
+# on the simulated four-probe driver, records every topic to MCAP and renders the review
+# (PNG timeline, GIF animation, self-contained HTML page) into out/demo
+# ($PROBE_DEMO_OUTPUT). Extra arguments go to probe-cell (see `probe-cell --help`).
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
+# The venv and the packages; no browser (only the tests need one).
 bash scripts/setup.sh
 export MPLBACKEND="${MPLBACKEND:-Agg}"
 # DDS stays on this machine unless the caller says otherwise.

@@ -9,12 +9,13 @@
 #      probe_driver, probe_driver_sim, probe_executive, probe_cell, probe_tools) editable, in
 #      one pip command (--no-deps: the order does not matter), so their console scripts are
 #      in .venv/bin;
-#   5. install Chromium (Debian package) for the review page's browser test, where it can.
+#   5. with PROBE_SETUP_BROWSER=1 (scripts/test.sh sets it), install Chromium (Debian
+#      package) for the review page's browser test, where it can.
 #
 # Stamps live in .venv/.probe-setup/; delete that folder (or .venv) to force a full redo.
 # Environment: PYTHON (interpreter to create the venv with, default python3.11),
 # PROBE_SETUP_VERBOSE=1 (show pip and build output on success too),
-# PROBE_SETUP_NO_BROWSER=1 (do not install Chromium).
+# PROBE_SETUP_BROWSER=1 (also install Chromium: only the tests need it).
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -154,10 +155,11 @@ if [[ "$(cat "$state/python-packages.sha256" 2>/dev/null)" != "$py_hash" ]]; the
 fi
 
 # ---------------------------------------------------------------------------------------
-# 5. A headless browser for the review page's test (tests/integration/test_review.py): Chromium
-#    from Debian's packages, where this runs as root with apt-get. Never fatal: without a
-#    browser that test skips and says why. PROBE_SETUP_NO_BROWSER=1 skips this step.
-if [[ "${PROBE_SETUP_NO_BROWSER:-0}" != 1 ]] && ! command -v chromium >/dev/null \
+# 5. A headless browser for the review page's test (tests/integration/test_review.py), on
+#    request only (PROBE_SETUP_BROWSER=1, which scripts/test.sh sets; the demo and the
+#    benchmarks need none): Chromium from Debian's packages, where this runs as root with
+#    apt-get. Never fatal: without a browser that test skips and says why.
+if [[ "${PROBE_SETUP_BROWSER:-0}" == 1 ]] && ! command -v chromium >/dev/null \
     && [[ "$(id -u)" == 0 ]] && command -v apt-get >/dev/null; then
     log "installing chromium (apt-get; for the review page's browser test)"
     apt_browser() {

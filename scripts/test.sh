@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Run the project's checks: set up (scripts/setup.sh), lint (ruff check, ruff format
+# Run the project's checks: set up (scripts/setup.sh, Chromium included), lint (ruff check, ruff format
 # --check), then the test suite (pytest, tests/). Exits non-zero when any of them fails;
 # all of them run, so one report shows every problem. Extra arguments go to pytest,
 # e.g. `scripts/test.sh -m "not slow"` or `scripts/test.sh tests/packaging/test_foundation_colcon.py`.
@@ -9,7 +9,8 @@ set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$repo"
-bash scripts/setup.sh
+# The tests are the one command that needs a browser (the review page's test).
+PROBE_SETUP_BROWSER=1 bash scripts/setup.sh
 
 # DDS isolation: this run gets its own ROS domain, never the shell's: tests/conftest.py
 # derives it from the pytest PID (probe_tools.processes, the one harness; pytest prints it
