@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -72,3 +75,24 @@ REPOSITORY_UNIT_TESTS = (
 def unit_test_paths(package: str) -> list[Path]:
     """The unit test files of ``package`` (:data:`UNIT_TESTS_BY_PACKAGE`)."""
     return [REPO_ROOT / "tests" / "unit" / f"{name}.py" for name in UNIT_TESTS_BY_PACKAGE[package]]
+
+
+def run_package_unit_tier(package: str) -> tuple[int, str]:
+    """Run ``package``'s unit test files in a child pytest from the repository root.
+
+    What each package's ``test/test_unit_tier.py`` calls under ``colcon test`` (which reads
+    this file by path: the helpers are no package of the workspace). colcon's
+    ``PYTEST_ADDOPTS`` (its result file) are not passed on.
+
+    Returns
+    -------
+    (int, str)
+        The child's exit status and the end of its output.
+    """
+    if not (REPO_ROOT / "tests" / "unit").is_dir():
+        return 4, f"not the repository's workspace: {REPO_ROOT}"
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_ADDOPTS"}
+    paths = [str(p) for p in unit_test_paths(package)]
+    command = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *paths]
+    done = subprocess.run(command, cwd=REPO_ROOT, env=env, capture_output=True, text=True)
+    return done.returncode, done.stdout[-4000:] + done.stderr[-2000:]

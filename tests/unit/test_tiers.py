@@ -34,7 +34,7 @@ def test_every_package_with_unit_tests_runs_them_under_colcon_test():
     for package in UNIT_TESTS_BY_PACKAGE:
         runner = src / package / "test" / "test_unit_tier.py"
         assert runner.is_file(), f"{package} has no {runner.relative_to(src)}"
-        assert f'PACKAGE = "{package}"' in runner.read_text()
+        assert f'run_package_unit_tier"]("{package}")' in runner.read_text()
         setup = (src / package / "setup.py").read_text()
         assert 'tests_require=["pytest"]' in setup, f"colcon test skips {package} without it"
         assert all(path.is_file() for path in unit_test_paths(package))
