@@ -57,6 +57,7 @@ UNIT_TESTS_BY_PACKAGE: dict[str, tuple[str, ...]] = {
         "test_search",
         "test_solids",
         "test_stability",
+        "test_symmetry",
     ),
     "probe_driver": ("test_driver_motion", "test_driver_no_planner"),
     "probe_driver_sim": ("test_disturbances",),
