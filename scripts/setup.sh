@@ -8,7 +8,9 @@
 #   4. install every ament_python package under ros2_ws/src (probe_common, probe_planner,
 #      probe_driver, probe_driver_sim, probe_executive, probe_cell, probe_tools) editable, in
 #      one pip command (--no-deps: the order does not matter), so their console scripts are
-#      in .venv/bin;
+#      in .venv/bin, and register them in the venv's ament index with their executables
+#      under .venv/lib/<pkg>/ (scripts/register_ament_index.py), so that a ROS 2 CLI pointed
+#      at the venv (AMENT_PREFIX_PATH=.venv) finds them: `ros2 run probe_planner probe-planner`;
 #   5. with PROBE_SETUP_BROWSER=1 (scripts/test.sh sets it), install Chromium (Debian
 #      package) for the review page's browser test, where it can.
 #
@@ -151,7 +153,20 @@ if [[ "$(cat "$state/python-packages.sha256" 2>/dev/null)" != "$py_hash" ]]; the
     fi
     run_logged pip-editable "$venv/bin/python" -m pip install --disable-pip-version-check \
         --no-deps --no-build-isolation --use-pep517 "${pip_args[@]}"
+    rm -f "$state/ament-index.sha256"
     printf '%s\n' "$py_hash" >"$state/python-packages.sha256"
+fi
+# The ament index entries of those packages (their markers, package.xml, lib/<pkg>/ links
+# to the console scripts), redone whenever the packages were reinstalled.
+index_hash=$( (
+    printf '%s\n' "$py_hash"
+    hash_files "$repo/scripts/register_ament_index.py"
+) | sha256sum | cut -d' ' -f1)
+if [[ "$(cat "$state/ament-index.sha256" 2>/dev/null)" != "$index_hash" ]]; then
+    log "registering in the venv's ament index: ${py_pkgs[*]#"$ws_src"/}"
+    run_logged ament-index "$venv/bin/python" "$repo/scripts/register_ament_index.py" \
+        "$venv" "${py_pkgs[@]}"
+    printf '%s\n' "$index_hash" >"$state/ament-index.sha256"
 fi
 
 # ---------------------------------------------------------------------------------------
