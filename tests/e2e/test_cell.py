@@ -65,11 +65,18 @@ def test_probe_cell_runs_records_and_reviews(demo):
     data = (out / "run.mcap").read_bytes()
     counts = {topic: 0 for topic in CELL_TOPICS}
     captions = []
+    health = set()
     for record, msg in iter_decoded_messages(data):
         counts[record.topic] += 1
         if record.topic == "/scene":
             captions += [m.text for m in msg.markers if m.ns == "caption"]
+        if record.topic == "/diagnostics":
+            health |= {s.name for s in msg.status}
     assert all(n > 0 for n in counts.values()), counts
+    # the open-loop demo's three nodes (camera and executive join with --closed-loop)
+    assert {"probe_planner: planner", "probe_recorder: recorder"} <= health, health
+    assert {"probe_driver_sim: control loop", "probe_driver_sim: stages"} <= health, health
+    assert "driver configured and active (lifecycle)" in text
     plan_id = dict(read_metadata(data))["probe_cell.plan"]["plan_id"]
     assert plan_id in text
     assert any(

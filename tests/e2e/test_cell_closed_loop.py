@@ -85,8 +85,15 @@ def test_closed_loop_cell_replans_after_the_slip_and_reaches_the_goal(tmp_path, 
     assert rc == 0 and outcome == "outcome: succeeded", text[-3000:]
     assert error < 1.5
     topics: dict[str, int] = {}
-    for record, _msg in iter_decoded_messages((out / "run.mcap").read_bytes()):
+    health: dict[str, set[int]] = {}
+    for record, msg in iter_decoded_messages((out / "run.mcap").read_bytes()):
         topics[record.topic] = topics.get(record.topic, 0) + 1
+        if record.topic == "/diagnostics":
+            for status in msg.status:
+                health.setdefault(status.name.split(":")[0], set()).add(status.level)
+    # /diagnostics from all five nodes of the live cell (docs/driver.md, "Health")
+    nodes = {"probe_planner", "probe_driver_sim", "probe_recorder", "probe_executive"}
+    assert nodes | {"probe_vision_sim"} <= set(health), health
     assert topics.get("/execute", 0) >= 2  # the first plan and the replan
     assert topics.get("/disturbances", 0) >= 1 and topics.get("/object_pose_measured", 0) > 10
     assert (out / "review" / "closed_loop.png").stat().st_size > 0

@@ -72,6 +72,20 @@ def _sample(msgs, topic: str, i: int):
         marker.header.stamp.sec, marker.header.stamp.nanosec = 1000 + i, 500
         marker.header.frame_id = "world"
         return v.MarkerArray(markers=[marker])  # (a MarkerArray has no header of its own)
+    elif topic == "/diagnostics":
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        m = DiagnosticArray(
+            status=[
+                DiagnosticStatus(
+                    level=bytes([i % 4]),
+                    name="node: part",
+                    hardware_id="hw",
+                    message=f"status {i}",
+                    values=[KeyValue(key="i", value=str(i))],
+                )
+            ]
+        )
     elif topic == "/clock":
         from rosgraph_msgs.msg import Clock
 
@@ -108,6 +122,10 @@ def _check_decoded(topic: str, decoded, i: int) -> None:
         assert decoded.pose.position.z == 1e-6 * i and decoded.pose.orientation.w == 0.8
     elif topic == "/execution_status":
         assert decoded.step_index == i and decoded.progress == i / N
+    elif topic == "/diagnostics":
+        (status,) = decoded.status
+        assert status.level == i % 4 and status.message == f"status {i}"
+        assert [(kv.key, kv.value) for kv in status.values] == [("i", str(i))]
     else:
         assert decoded.plan_id == f"plan-{i}" and json.loads(decoded.plan_json)["i"] == i
 
@@ -124,6 +142,7 @@ def test_round_trip_of_every_cell_topic(ros_context, msgs):
         out,
         run_metadata={"object": "cube", "parameters": json.dumps({"mu": 0.3}), "operator": "ci"},
         chunk_size=8 * 1024,
+        diagnostics=False,  # its own /diagnostics would add to the N sent here
     )
     publishers = {
         topic: source.create_publisher(message_class(t), topic, recording_qos(100))

@@ -21,6 +21,8 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>probe_msgs</exec_depend>
   <exec_depend>probe_planner</exec_depend>
   <exec_depend>probe_driver</exec_depend>

@@ -19,4 +19,9 @@ setup(
     maintainer_email="dev@example.invalid",
     description="Driver interface of the four-probe cell: plan records, validation, trajectories.",
     license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "probe-trajectory-bridge = probe_driver.bridge_node:main",
+        ],
+    },
 )

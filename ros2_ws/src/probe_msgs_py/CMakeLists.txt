@@ -9,6 +9,7 @@ find_package(std_msgs REQUIRED)
 # Actions (action/*.action) depend on action_msgs (GoalInfo, GoalStatus) and
 # unique_identifier_msgs, both from the ROS 2 wheels.
 find_package(action_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
 
 # The ROS 2 wheels from PyPI export CMake targets whose INTERFACE_INCLUDE_DIRECTORIES name
 # the machine they were built on (/opt/python/...); CMake's generate step rejects imported
@@ -51,7 +52,7 @@ list(SORT _interface_files)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   ${_interface_files}
-  DEPENDENCIES geometry_msgs std_msgs action_msgs
+  DEPENDENCIES geometry_msgs std_msgs action_msgs trajectory_msgs
 )
 
 probe_msgs_drop_missing_include_dirs()

@@ -321,6 +321,41 @@ def _reorient(args, client_node, status: dict, stop: _Stop) -> int:
     return 0 if res.success else 1
 
 
+def _bring_up(client_node, driver, stop: threading.Event, timeout: float = 30.0) -> int:
+    """Configure and activate the driver through its lifecycle services (``ChangeState``,
+    what ``ros2 lifecycle set`` calls); 0, or the exit status after a failure."""
+    from lifecycle_msgs.msg import Transition
+    from lifecycle_msgs.srv import ChangeState
+
+    client = client_node.create_client(ChangeState, f"{driver.get_name()}/change_state")
+    try:
+        for label, transition in (
+            ("configure", Transition.TRANSITION_CONFIGURE),
+            ("activate", Transition.TRANSITION_ACTIVATE),
+        ):
+            t0 = time.monotonic()
+            while not client.service_is_ready():
+                if stop.is_set():
+                    return stop.code
+                if time.monotonic() - t0 > timeout:
+                    _log("the driver's lifecycle service did not come up")
+                    return 1
+                time.sleep(0.02)
+            future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+            answered = threading.Event()
+            future.add_done_callback(lambda _, done=answered: done.set())
+            if not _wait(answered, stop, timeout):
+                return stop.code if stop.is_set() else 1
+            if not future.result().success:
+                reason = driver.configure_error or "the transition failed"
+                _log(f"driver {label} failed: {reason}")
+                return 2
+        _log("driver configured and active (lifecycle)")
+        return 0
+    finally:
+        client_node.destroy_client(client)
+
+
 def _spin_until(executor: SingleThreadedExecutor, stop: threading.Event) -> None:
     """Spin ``executor`` until ``stop`` is set (or the context shuts down)."""
     try:
@@ -423,8 +458,11 @@ def main(argv: list[str] | None = None) -> int:
     sim = [Parameter("use_sim_time", value=args.time_scale != 1.0)]
     try:
         planner = PlannerNode(context=context, parameter_overrides=sim)
+        # Managed: probe-cell brings the driver up through its lifecycle services, as a
+        # launch file's lifecycle manager would (configure, then activate).
         driver = DriverSimNode(
             context=context,
+            autostart=False,
             parameter_overrides=[
                 Parameter("time_scale", value=float(args.time_scale)),
                 Parameter("profile", value=profile),
@@ -513,6 +551,9 @@ def main(argv: list[str] | None = None) -> int:
             for t in spinners:
                 t.start()
             try:
+                bring_up = _bring_up(client_node, driver, stop)
+                if bring_up:
+                    return bring_up
                 if recorder.sim_time:
                     _wait_for_clock([planner, rec_node], stop)
                 if args.closed_loop:

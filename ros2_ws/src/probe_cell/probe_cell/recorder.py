@@ -26,6 +26,8 @@ import argparse
 import importlib
 import json
 import math
+import os
+import shutil
 import signal
 import sys
 import threading
@@ -52,6 +54,7 @@ from rclpy.signals import SignalHandlerOptions
 from probe_cell.errors import MessageDefinitionError, RecordingError
 from probe_cell.mcap_io.layout import PLAN_METADATA, RUN_METADATA, STOP_METADATA
 from probe_cell.mcap_io.writer import DEFAULT_CHUNK_SIZE, CdrMcapWriter, run_metadata
+from probe_cell.recorder_health import RecorderHealth
 from probe_cell.rosbag2_qos import (
     DURATION_INFINITE_NS,
     QosRecord,
@@ -61,8 +64,10 @@ from probe_cell.rosbag2_qos import (
 from probe_cell.schemas import header_stamp_ns, normalize_type_name, schema_name
 from probe_common.errors import ProbeError
 from probe_common.ros.dds import apply_dds_defaults
+from probe_common.ros.diagnostics import DiagnosticsPublisher
 from probe_common.ros.interfaces import (
     CLOCK_TOPIC,
+    DIAGNOSTICS_TOPIC,
     DISTURBANCES_TOPIC,
     EXECUTE_TOPIC,
     EXECUTION_STATUS_TOPIC,
@@ -95,6 +100,7 @@ CELL_TOPICS: dict[str, str] = {
     absolute(EXECUTION_STATUS_TOPIC): "probe_msgs/msg/ExecutionStatus",
     absolute(SCENE_TOPIC): "visualization_msgs/msg/MarkerArray",
     CLOCK_TOPIC: "rosgraph_msgs/msg/Clock",
+    DIAGNOSTICS_TOPIC: "diagnostic_msgs/msg/DiagnosticArray",
 }
 
 #: What the closed loop adds (``probe-cell --profile/--closed-loop`` and ``probe-recorder``
@@ -260,6 +266,8 @@ class McapRecorder:
         Subscription queue depth.
     discovery_period_s : float
         Period [s] of the graph look-up for topics whose type is not yet known.
+    diagnostics : bool
+        Publish the recorder's health on ``/diagnostics`` (docs/recording.md, "Health").
     """
 
     def __init__(
@@ -274,6 +282,7 @@ class McapRecorder:
         compression: str = "auto",
         qos_depth: int = RECORDING_QOS_DEPTH,
         discovery_period_s: float = 0.5,
+        diagnostics: bool = True,
     ) -> None:
         if isinstance(topics, Mapping):
             wanted = {str(t): (schema_name(ty) if ty else None) for t, ty in topics.items()}
@@ -285,7 +294,9 @@ class McapRecorder:
             if not topic.startswith("/"):
                 raise RecordingError(f"topic names must be absolute, got {topic!r}")
         self._node = node
+        self._output = output
         self._lock = threading.Lock()
+        self.health = RecorderHealth(qos_depth)
         self._writer = CdrMcapWriter(
             output,
             chunk_size=chunk_size,
@@ -317,6 +328,7 @@ class McapRecorder:
         self._timer = node.create_timer(
             min(flush_interval_s / 2, discovery_period_s), self._on_timer, self._group
         )
+        self._diagnostics = DiagnosticsPublisher(node, self._health) if diagnostics else None
 
     # -- context manager --------------------------------------------------------------------
     def __enter__(self) -> McapRecorder:
@@ -362,6 +374,35 @@ class McapRecorder:
         """Store a plan (``probe-plan/1`` JSON) as metadata and attachment now."""
         with self._lock:
             self._store_plan(plan_json, plan_id, extra)
+
+    def _health(self):
+        """The ``/diagnostics`` status: queues, drops, file size, free disk."""
+        for topic, intake in list(self.health.topics.items()):
+            try:
+                intake.single_publisher = self._node.count_publishers(topic) == 1
+            except Exception:  # the graph may be gone at shutdown
+                intake.single_publisher = False
+        try:
+            file_bytes = self._output.tell()
+        except (OSError, ValueError):
+            file_bytes = None
+        name = getattr(self._output, "name", None)
+        free = None
+        if isinstance(name, str):
+            try:
+                free = shutil.disk_usage(os.path.dirname(os.path.abspath(name))).free
+            except OSError:
+                free = None
+        with self._lock:
+            messages = sum(self._writer.message_counts.values())
+            status = self.health.status(
+                f"{self._node.get_name()}: recorder",
+                "MCAP recorder",
+                file_bytes=file_bytes,
+                disk_free_bytes=free,
+                messages=messages,
+            )
+        return [status]
 
     # -- subscriptions --------------------------------------------------------------------------
     def _subscribe(self, topic: str, type_name: str) -> None:
@@ -421,10 +462,14 @@ class McapRecorder:
         return now if now > 0 else (self._last_log_ns or received)
 
     def _on_message(self, topic: str, plan_cls, data: bytes, info: dict) -> None:
-        received = info.get("received_timestamp") or time.time_ns()
+        taken = time.time_ns()
+        received = info.get("received_timestamp") or taken
         with self._lock:
             if self._closed:
                 return
+            self.health.intake(topic).on_message(
+                received, taken, info.get("publication_sequence_number") or 0
+            )
             self._ensure_channel(topic)
             stamp = header_stamp_ns(data) if self._writer.has_header(topic) else None
             publish = stamp if stamp is not None else info.get("source_timestamp") or received
@@ -523,6 +568,8 @@ class McapRecorder:
             )
             self._writer.finish()
         try:
+            if self._diagnostics is not None:
+                self._diagnostics.destroy()
             self._node.destroy_timer(self._timer)
             for subscription in self._subscriptions.values():
                 self._node.destroy_subscription(subscription)

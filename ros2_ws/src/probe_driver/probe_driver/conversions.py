@@ -12,19 +12,22 @@ positions and velocities are scaled here with the same ``UM_PER_M``.
 
 from __future__ import annotations
 
+import json
 import struct
 
 import numpy as np
-from builtin_interfaces.msg import Time
+from builtin_interfaces.msg import Duration, Time
 from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import (
     ContactPoint,
+    ExecutionStatus,
     ManipulationPlan,
     ManipulationStep,
     Probe,
 )
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from probe_common.probes import N_PROBES
 from probe_common.ros.geometry_conversions import (
@@ -39,14 +42,14 @@ from probe_common.ros.geometry_conversions import (
     vector3_msg_from_direction,
     vector3_msg_from_displacement,
 )
+from probe_common.stamps import ns_from_stamp, sec_nanosec_from_ns
 from probe_common.units import UM_PER_M, UN_PER_N
 from probe_driver.errors import PlanRejectedError
+from probe_driver.joint_trajectory import JointPoints
 from probe_driver.plan_records import DriverPlan, PlanStep
 from probe_driver.segments import MotionSample
-from probe_driver.stages import AXIS_NAMES
-
-#: The 12 prismatic joints, in ``/joint_states`` order.
-JOINT_NAMES = tuple(f"probe{k + 1}_{axis}" for k in range(N_PROBES) for axis in AXIS_NAMES)
+from probe_driver.stages import JOINT_NAMES
+from probe_driver.status import DriverStatus
 
 # Size limits on a plan message. A plan is a command: one beyond these is a mistake or an
 # attack, and reading and checking it would stall the control loop (rclpy needs ~6 s to
@@ -284,4 +287,125 @@ def pose_stamped_from_object(position, orientation, stamp: Time, frame_id: str) 
     return PoseStamped(
         header=Header(stamp=stamp, frame_id=frame_id),
         pose=pose_msg_from_pose(position, orientation),
+    )
+
+
+# -- joint trajectories (trajectory_msgs/JointTrajectory; docs/driver.md, "Joint trajectories")
+
+
+def _duration_msg(seconds: float) -> Duration:
+    sec, nanosec = sec_nanosec_from_ns(round(float(seconds) * 1e9))
+    return Duration(sec=sec, nanosec=nanosec)
+
+
+def joint_trajectory_msg_from_points(
+    points: JointPoints, stamp: Time, frame_id: str = ""
+) -> JointTrajectory:
+    """:class:`JointPoints` [µm] → trajectory_msgs/JointTrajectory [m, m/s] for the twelve
+    stage axes; ``stamp`` is when the first point is due (zero: on receipt, as
+    joint_trajectory_controller reads it)."""
+    positions = points.positions / UM_PER_M
+    velocities = points.velocities / UM_PER_M
+    return JointTrajectory(
+        header=Header(stamp=stamp, frame_id=frame_id),
+        joint_names=list(JOINT_NAMES),
+        points=[
+            JointTrajectoryPoint(
+                positions=positions[i].tolist(),
+                velocities=velocities[i].tolist(),
+                time_from_start=_duration_msg(points.times[i]),
+            )
+            for i in range(len(points.times))
+        ],
+    )
+
+
+def joint_points_from_msg(msg: JointTrajectory) -> JointPoints:
+    """trajectory_msgs/JointTrajectory [m, m/s] → :class:`JointPoints` [µm], in the stages'
+    joint order (the message may order its joints otherwise; velocities default to 0).
+
+    Raises
+    ------
+    ValueError
+        A stage axis missing, an unknown joint, a point of the wrong length, times not
+        increasing.
+    """
+    names = list(msg.joint_names)
+    if sorted(names) != sorted(JOINT_NAMES) or len(set(names)) != len(names):
+        raise ValueError(
+            f"a stage trajectory names the 12 axes {', '.join(JOINT_NAMES)}; got {names}"
+        )
+    order = [names.index(j) for j in JOINT_NAMES]
+    n = len(msg.points)
+    times = np.empty(n)
+    positions = np.empty((n, len(JOINT_NAMES)))
+    velocities = np.zeros((n, len(JOINT_NAMES)))
+    for i, point in enumerate(msg.points):
+        if len(point.positions) != len(names):
+            raise ValueError(f"point {i} has {len(point.positions)} positions, not {len(names)}")
+        times[i] = ns_from_stamp(point.time_from_start) * 1e-9
+        positions[i] = np.asarray(point.positions, dtype=float)[order]
+        if len(point.velocities):
+            if len(point.velocities) != len(names):
+                raise ValueError(f"point {i} has {len(point.velocities)} velocities")
+            velocities[i] = np.asarray(point.velocities, dtype=float)[order]
+    return JointPoints(times, positions * UM_PER_M, velocities * UM_PER_M)
+
+
+def tips_from_joint_state(msg: JointState) -> np.ndarray:
+    """sensor_msgs/JointState [m] → tips, shape (4, 3), world [µm] (the stage axes read
+    the tips' world coordinates; by name, any order).
+
+    Raises
+    ------
+    ValueError
+        A stage axis missing or without a position.
+    """
+    index = {name: i for i, name in enumerate(msg.name)}
+    missing = [j for j in JOINT_NAMES if j not in index or index[j] >= len(msg.position)]
+    if missing:
+        raise ValueError(f"joint_states lacks the stage axes {missing}")
+    values = np.array([msg.position[index[j]] for j in JOINT_NAMES], dtype=float)
+    return values.reshape(N_PROBES, 3) * UM_PER_M
+
+
+def trajectory_document_from_points(points: JointPoints) -> dict:
+    """The ``probe-joint-trajectory/1`` document of ``--trajectory`` files (SI, JSON
+    types): ``joint_names``, ``points`` (``positions`` [m], ``velocities`` [m/s],
+    ``time_from_start`` [s]), ``markers`` (:class:`TrajectoryMarker` dicts), ``plan_id``."""
+    positions = points.positions / UM_PER_M
+    velocities = points.velocities / UM_PER_M
+    return {
+        "format": "probe-joint-trajectory/1",
+        "plan_id": points.plan_id,
+        "joint_names": list(JOINT_NAMES),
+        "points": [
+            {
+                "positions": positions[i].tolist(),
+                "velocities": velocities[i].tolist(),
+                "time_from_start": float(points.times[i]),
+            }
+            for i in range(len(points.times))
+        ],
+        "markers": [m.to_dict() for m in points.markers],
+    }
+
+
+def markers_json_from_points(points: JointPoints) -> str:
+    """The markers of ``points`` as the JSON list of ``Plan.srv``'s ``trajectory_markers``."""
+    return json.dumps([m.to_dict() for m in points.markers])
+
+
+def status_msg_from_status(status: DriverStatus, stamp: Time, frame_id: str) -> ExecutionStatus:
+    """:class:`DriverStatus` → probe_msgs/ExecutionStatus."""
+    return ExecutionStatus(
+        header=Header(stamp=stamp, frame_id=frame_id),
+        state=int(status.state),
+        plan_id=status.plan_id,
+        phase=int(status.phase),
+        step_index=int(status.step_index),
+        step_count=int(status.step_count),
+        step_progress=float(status.step_progress),
+        progress=float(status.progress),
+        message=status.message,
     )

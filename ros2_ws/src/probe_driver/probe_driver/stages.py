@@ -20,10 +20,20 @@ from probe_common.probes import N_PROBES, Probe
 from probe_common.validators import checked_array
 from probe_driver.errors import DriverConfigError
 
-__all__ = ["AXIS_NAMES", "N_JOINTS", "check_stages", "home_tips_world"]
+__all__ = [
+    "AXIS_NAMES",
+    "DEFAULT_HOME_DISTANCE",
+    "JOINT_NAMES",
+    "N_JOINTS",
+    "check_stages",
+    "default_home_tips",
+    "home_tips_world",
+]
 
 N_JOINTS = 3 * N_PROBES
 AXIS_NAMES = ("x", "y", "z")
+#: The 12 prismatic joints, in ``/joint_states`` order (``probe1_x`` ... ``probe4_z``).
+JOINT_NAMES = tuple(f"probe{k + 1}_{axis}" for k in range(N_PROBES) for axis in AXIS_NAMES)
 
 
 def check_stages(stages) -> tuple[Probe, ...]:
@@ -63,3 +73,15 @@ def home_tips_world(stages, center_world, distance: float) -> np.ndarray:
                 f"[{s.stage_min.tolist()}, {s.stage_max.tolist()}]"
             )
     return tips
+
+
+#: The default stand-off of the home tips from the origin [µm] (the simulator's shipped
+#: ``home_distance``; tests/unit/test_joint_trajectory.py keeps the two equal).
+DEFAULT_HOME_DISTANCE = 1000.0
+
+
+def default_home_tips(stages) -> np.ndarray:
+    """The default home tips of ``stages``, shape (4, 3), world [µm]: ``DEFAULT_HOME_DISTANCE``
+    from the origin along each axis (where a driver started with its defaults holds the
+    probes: what a plan's joint trajectory starts from when nothing else is known)."""
+    return home_tips_world(stages, (0.0, 0.0, 0.0), DEFAULT_HOME_DISTANCE)

@@ -1,6 +1,6 @@
-"""Messages ↔ the simulator's own records: statuses, disturbance events, camera measurements.
+"""Messages ↔ the simulator's own records: disturbance events, camera measurements.
 
-The plan and the state every driver publishes are :mod:`probe_driver.conversions`.
+The plan, the state and the status every driver publishes are :mod:`probe_driver.conversions`.
 """
 
 from __future__ import annotations
@@ -9,13 +9,11 @@ import json
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseWithCovarianceStamped
-from probe_msgs.msg import ExecutionStatus
-from std_msgs.msg import Header, String
+from std_msgs.msg import String
 
 from probe_common.ros.geometry_conversions import pose_msg_from_pose
 from probe_common.stamps import ns_from_stamp
 from probe_driver_sim.disturbances import DisturbanceEvent
-from probe_driver_sim.driver import DriverStatus
 
 
 def disturbance_msg_from_event(event: DisturbanceEvent, stamp: Time) -> String:
@@ -34,18 +32,3 @@ def measured_msg_from_measurement(measurement, header) -> PoseWithCovarianceStam
     msg.pose.pose = pose_msg_from_pose(measurement.position, measurement.orientation)
     msg.pose.covariance = [float(v) for v in measurement.covariance.ravel()]
     return msg
-
-
-def status_msg_from_status(status: DriverStatus, stamp: Time, frame_id: str) -> ExecutionStatus:
-    """:class:`DriverStatus` → probe_msgs/ExecutionStatus."""
-    return ExecutionStatus(
-        header=Header(stamp=stamp, frame_id=frame_id),
-        state=int(status.state),
-        plan_id=status.plan_id,
-        phase=int(status.phase),
-        step_index=int(status.step_index),
-        step_count=int(status.step_count),
-        step_progress=float(status.step_progress),
-        progress=float(status.progress),
-        message=status.message,
-    )

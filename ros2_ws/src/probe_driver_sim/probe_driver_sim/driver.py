@@ -26,35 +26,10 @@ from probe_driver.errors import DriverConfigError, PlanRejectedError
 from probe_driver.plan_records import DriverPlan, DriverState
 from probe_driver.segments import MotionSample
 from probe_driver.stages import check_stages
+from probe_driver.status import DriverStatus, running_status, step_label
 from probe_driver.trajectory import Trajectory, static_sample
 from probe_driver.validation import prepare_execution
 from probe_driver_sim.disturbances import DisturbanceEvent, Disturbances
-
-
-@dataclass(frozen=True)
-class DriverStatus:
-    """What ``/execution_status`` reports (see ExecutionStatus.msg).
-
-    ``step_index`` is 0-based (an index into the plan's steps, -1 before the first step);
-    every text a person reads numbers steps from 1 (:func:`step_label`).
-    """
-
-    state: ExecutionState
-    plan_id: str = ""
-    step_index: int = -1
-    step_count: int = 0
-    step_progress: float = 0.0
-    progress: float = 0.0
-    message: str = ""
-    phase: ExecutionPhase = ExecutionPhase.NONE
-
-
-def step_label(step_index: int, step_count: int, kind: str = "") -> str:
-    """How people read a step: ``"step 3 of 10 (gait)"`` for index 2 (1-based), or
-    ``"the approach"`` for index -1."""
-    if step_index < 0:
-        return "the approach"
-    return f"step {step_index + 1} of {step_count}" + (f" ({kind})" if kind else "")
 
 
 class Tick(NamedTuple):
@@ -378,6 +353,20 @@ class SimulatedDriver:
             self._status = status
         return status
 
+    def move_stages(self, tips_world) -> None:
+        """The stages moved under a joint command while no plan runs (the controller
+        interface, docs/driver.md "Joint trajectories"): they are at ``tips_world``
+        (4, 3) [µm] and hold no object (the joint command knows none).
+
+        Raises
+        ------
+        RuntimeError
+            While a plan runs (the node refuses joint commands then).
+        """
+        if self._trajectory is not None:
+            raise RuntimeError("the stages follow a plan")
+        self._state = DriverState(np.array(tips_world, dtype=float).reshape(-1, 3))
+
     def cancel(self, now: float) -> DriverStatus | None:
         """Stop where the stages are (the last ticked sample); None if nothing runs.
 
@@ -485,24 +474,7 @@ class SimulatedDriver:
         return Tick(sample, self._status, True, tuple(events), tuple(fired))
 
     def _running_status(self, tau: float) -> DriverStatus:
-        progress = self._trajectory.progress_at(tau)
-        i, n = progress.step_index, self._trajectory.step_count
-        approach = i < 0
-        reseat = approach and progress.phase == "reseat"
-        return DriverStatus(
-            ExecutionState.EXECUTING,
-            self._trajectory.plan_id,
-            i,
-            n,
-            progress.step_progress,
-            progress.progress,
-            "re-seating the grasp on the plan's start"
-            if reseat
-            else "approaching the start grasp"
-            if approach
-            else step_label(i, n, self._plan.steps[i].kind.name.lower()),
-            ExecutionPhase.APPROACH if approach else ExecutionPhase.STEP,
-        )
+        return running_status(self._plan, self._trajectory, tau)
 
     def _step_events(self, trajectory: Trajectory, tau: float) -> list[str]:
         current = trajectory.progress_at(tau).step_index

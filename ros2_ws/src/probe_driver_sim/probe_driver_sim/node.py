@@ -46,6 +46,7 @@ object and no plan, its status message saying so (see docs/robustness.md, "Fault
 
 from __future__ import annotations
 
+import argparse
 import gc
 import os
 import sys
@@ -58,38 +59,47 @@ import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import PoseArray, PoseStamped
 from probe_msgs.msg import ExecutionStatus, ManipulationPlan
-from rclpy.node import Node
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Empty, String
+from trajectory_msgs.msg import JointTrajectory
 
+from probe_common.health import TickMeter
+from probe_common.ros.diagnostics import DiagnosticsPublisher
 from probe_common.ros.interfaces import (
     CANCEL_TOPIC,
     CLOCK_TOPIC,
+    DEFAULT_CONTROLLER,
     DISTURBANCES_TOPIC,
     EXECUTE_TOPIC,
     EXECUTION_STATUS_TOPIC,
     JOINT_STATES_TOPIC,
+    JOINT_TRAJECTORY_TOPIC,
     OBJECT_POSE_TOPIC,
     TIP_POSES_TOPIC,
     TOPIC_QOS,
 )
-from probe_common.ros.node_runner import spin_node
+from probe_common.ros.node_runner import spin_node, split_ros_args
 from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_common.rotations import probe_quaternion_from_axis
-from probe_common.stamps import sec_nanosec_from_ns
+from probe_common.stamps import ns_from_stamp, sec_nanosec_from_ns
 from probe_driver.acceptance import PlanAcceptor
 from probe_driver.conversions import (
     MAX_PLAN_BYTES,
+    joint_points_from_msg,
     joint_state_from_sample,
     plan_id_from_serialized,
     pose_array_from_tips,
     pose_stamped_from_object,
+    status_msg_from_status,
 )
 from probe_driver.errors import DriverConfigError
+from probe_driver.joint_trajectory import JointPoints, JointPointsFollower
+from probe_driver.segments import sample_from
 from probe_driver.stages import home_tips_world
 from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
-from probe_driver_sim.conversions import disturbance_msg_from_event, status_msg_from_status
+from probe_driver_sim.conversions import disturbance_msg_from_event
 from probe_driver_sim.disturbances import Disturbances
 from probe_driver_sim.driver import (
     STARTED_MESSAGE,
@@ -99,6 +109,7 @@ from probe_driver_sim.driver import (
     SimulatedDriver,
     restart_message,
 )
+from probe_driver_sim.health import control_loop_health, limit_margin_um, stages_health
 
 
 class SimClock:
@@ -159,6 +170,8 @@ _DESCRIPTIONS = {
     "profile": "disturbance profile: ideal | realistic | harsh | a profile .yaml file",
     "seed": "seed of the disturbance profile's random generator",
     "inject_slips": "extra slips 'STEP:PROGRESS:ANGLE_DEG[:PROBE],...' ('' = none)",
+    "controller_name": "joint trajectory controller interface: <name>/joint_trajectory "
+    "(trajectory_msgs/JointTrajectory) moves the idle stages",
 }
 
 
@@ -166,7 +179,7 @@ _DESCRIPTIONS = {
 _LIVE = frozenset({"idle_status_rate"})
 
 
-class DriverSimNode(Node):
+class DriverSimNode(LifecycleNode):
     """Simulated four-probe driver.
 
     Parameters
@@ -181,8 +194,92 @@ class DriverSimNode(Node):
         Invalid parameters, driver YAML or probe layout.
     """
 
-    def __init__(self, node_name: str = "probe_driver_sim", **kwargs) -> None:
+    def __init__(
+        self, node_name: str = "probe_driver_sim", *, autostart: bool = True, **kwargs
+    ) -> None:
         super().__init__(node_name, **kwargs)
+        self._configured = False
+        self._active = False
+        self._params: dict | None = None  # declared at the first configure
+        #: Why the last configure failed ("" when it did not).
+        self.configure_error: DriverConfigError | None = None
+        if autostart:
+            # Launch-free: configure and activate now, as today's users expect; a bad
+            # parameter is still an error at construction (the console script's exit 2).
+            if self.trigger_configure() != TransitionCallbackReturn.SUCCESS:
+                raise self.configure_error or DriverConfigError("configure failed")
+            self.trigger_activate()
+
+    # -- lifecycle (docs/driver.md, "Lifecycle") ------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Read the parameters (limits, home, profile), start the control loop: inactive."""
+        try:
+            self._configure()
+        except DriverConfigError as exc:
+            self.configure_error = exc
+            self.get_logger().error(f"configure failed: {exc}")
+            return TransitionCallbackReturn.FAILURE
+        self.configure_error = None
+        self._configured = True
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Accept plans on ``execute``."""
+        self._active = True
+        self.get_logger().info("active: accepting plans")
+        return super().on_activate(state)
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop any motion where the stages are and hold; refuse plans from now on."""
+        self._active = False
+        stamp, seconds = self._now()
+        status = self.driver.cancel(seconds)
+        if status is not None:
+            self.get_logger().info(f"deactivated: plan {status.plan_id!r} {status.message}")
+            self._publish_status(status, stamp)
+        self.get_logger().info("inactive: holding position, plans are refused")
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        """Stop the control loop and drop every publisher: back to unconfigured."""
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._active = False
+        self._teardown()
+        return TransitionCallbackReturn.SUCCESS
+
+    @property
+    def lifecycle_label(self) -> str:
+        """``unconfigured``, ``inactive`` or ``active`` (what the health reports)."""
+        if not self._configured:
+            return "unconfigured"
+        return "active" if self._active else "inactive"
+
+    def _teardown(self) -> None:
+        if not self._configured:
+            return
+        self._configured = False
+        self._diagnostics.destroy()
+        self.destroy_timer(self._timer)
+        for sub in self._subscriptions_owned:
+            self.destroy_subscription(sub)
+        pubs = [self._tip_pub, self._joint_pub, self._object_pub, self._status_pub]
+        pubs += [p for p in (self._disturbance_pub, self._clock_pub) if p is not None]
+        for pub in pubs:
+            self.destroy_publisher(pub)
+        self._checker.shutdown(wait=False, cancel_futures=True)
+        self._acceptor.shutdown()
+
+    def _configure(self) -> None:
+        """What a configure builds (the driver, its publishers, the control loop).
+
+        Raises
+        ------
+        DriverConfigError
+            Invalid parameters, driver YAML or probe layout.
+        """
         self.settings = self._read_settings()
         stages = load_stages(self.settings.probes_config)
         home = home_tips_world(stages, self.settings.home_center_um, self.settings.home_distance_um)
@@ -249,12 +346,29 @@ class DriverSimNode(Node):
         self._checking: tuple[str, Future] | None = None  # (plan id, future)
         self._check_lock = threading.Lock()
         # Raw: a plan's size is checked before rclpy spends seconds deserialising a huge one.
-        self.create_subscription(
-            ManipulationPlan, EXECUTE_TOPIC, self._on_execute, TOPIC_QOS, raw=True
-        )
-        self.create_subscription(Empty, CANCEL_TOPIC, self._on_cancel, TOPIC_QOS)
+        self._subscriptions_owned = [
+            self.create_subscription(
+                ManipulationPlan, EXECUTE_TOPIC, self._on_execute, TOPIC_QOS, raw=True
+            ),
+            self.create_subscription(Empty, CANCEL_TOPIC, self._on_cancel, TOPIC_QOS),
+            # The controller interface of ros2_control's joint_trajectory_controller, so
+            # probe-trajectory-bridge runs against this simulator as against real stages.
+            self.create_subscription(
+                JointTrajectory,
+                f"{self._params['controller_name']}/{JOINT_TRAJECTORY_TOPIC}",
+                self._on_joint_trajectory,
+                TOPIC_QOS,
+            ),
+        ]
+        self._follower: tuple[JointPointsFollower, float] | None = None
         self._origin_ns = self._sim_clock.origin_ns if self._sim_clock else self._now_ns()
         self._timer = self.create_timer(self.settings.control_period, self._on_tick)
+        # Health (docs/driver.md "Health"): the control ticks on the steady clock, and the
+        # largest following error and smallest limit margin since the last report.
+        self._tick_meter = TickMeter(window=2.0)
+        self._following_um = 0.0
+        self._margin_um = limit_margin_um(tips, stages)
+        self._diagnostics = DiagnosticsPublisher(self, self._health)
         # Everything loaded so far (rclpy, numpy, scipy...) lives as long as the process: out
         # of the collector's sight, a full collection (triggered by the many records a
         # checked plan brings back) no longer walks it while holding the GIL.
@@ -267,11 +381,20 @@ class DriverSimNode(Node):
         )
 
     def _read_settings(self) -> DriverSettings:
-        """Declare the parameters (docs/driver.md, "Parameters") and check them.
+        """Declare the parameters (docs/driver.md, "Parameters") at the first configure
+        and check them; a later configure reads them again.
 
-        All are read at start-up and read-only, but ``idle_status_rate`` (applied live);
-        rclpy's ``use_sim_time`` too is read at start-up only (it chooses the clock).
+        All are read at configure and read-only, but ``idle_status_rate`` (applied live);
+        rclpy's ``use_sim_time`` too is read at configure only (it chooses the clock).
         """
+        if self._params is not None:  # declared by an earlier configure: read again
+            self._params = {name: self.get_parameter(name).value for name in self._params}
+            defaults = load_driver_settings(self._params["driver_config"] or None).to_dict()
+            values = {k: v for k, v in self._params.items() if k in defaults}
+            try:
+                return DriverSettings.from_dict(values)
+            except TypeError as exc:
+                raise DriverConfigError(f"bad driver parameter: {exc}") from exc
         config = declare_parameters(
             self, [ParameterSpec("driver_config", "", _DESCRIPTIONS["driver_config"])]
         )["driver_config"]
@@ -286,9 +409,13 @@ class DriverSimNode(Node):
             for name, default in defaults.items()
         ]
         specs.append(ParameterSpec("state_file", "", _DESCRIPTIONS["state_file"]))
+        specs.append(
+            ParameterSpec("controller_name", DEFAULT_CONTROLLER, _DESCRIPTIONS["controller_name"])
+        )
         self._params = declare_parameters(
             self, specs, apply=self._apply_parameters, fixed=("use_sim_time",)
         )
+        self._params["driver_config"] = config
         values = {k: v for k, v in self._params.items() if k in defaults}
         try:
             return DriverSettings.from_dict(values)
@@ -332,6 +459,30 @@ class DriverSimNode(Node):
             return
         self._saved = snapshot
 
+    def _health(self):
+        """The ``/diagnostics`` statuses: the control loop and the stages."""
+        following, self._following_um = self._following_um, 0.0
+        name = self.get_name()
+        return [
+            control_loop_health(
+                f"{name}: control loop",
+                "probe stages (simulated)",
+                self._tick_meter,
+                time.monotonic(),
+                self.settings.control_period,
+                self._tick_meter.rate(),
+            ),
+            stages_health(
+                f"{name}: stages",
+                "probe stages (simulated)",
+                following_error_um=following,
+                margin_um=self._margin_um,
+                status=self.driver.status,
+                interlock="probe-probe cones checked before every plan",
+                lifecycle=self.lifecycle_label,
+            ),
+        ]
+
     def _now_ns(self) -> int:
         return self._sim_clock.now_ns() if self._sim_clock else self.get_clock().now().nanoseconds
 
@@ -368,6 +519,13 @@ class DriverSimNode(Node):
 
     def _on_execute(self, data: bytes) -> None:
         # Cheap checks only: this runs on the executor thread the control timer shares.
+        if not self._active:
+            self._reject_now(
+                plan_id_from_serialized(data),
+                0,
+                "the driver is inactive (lifecycle): activate it to accept plans",
+            )
+            return
         if len(data) > MAX_PLAN_BYTES:
             self._reject_now(
                 plan_id_from_serialized(data),
@@ -428,12 +586,69 @@ class DriverSimNode(Node):
         stamp, seconds = self._now()
         status = self.driver.cancel(seconds)
         if status is None:
+            if self._follower is not None:
+                self._follower = None
+                self.get_logger().info("cancel: joint trajectory stopped, holding position")
+                return
             self.get_logger().info("cancel: no plan is executing")
             return
         self.get_logger().info(f"plan {status.plan_id!r} {status.message}")
         self._publish_status(status, stamp)
 
+    def _on_joint_trajectory(self, msg: JointTrajectory) -> None:
+        """A joint command (as joint_trajectory_controller takes it): follow it while idle.
+
+        Empty: stop and hold where the stages are. Otherwise the points, in any joint order
+        (all twelve axes), start at ``header.stamp`` (zero: now); a first point after 0 is
+        reached from where the stages are, as the controller does.
+        """
+        log = self.get_logger()
+        if not self._active:
+            log.warning("joint trajectory ignored: the driver is inactive (lifecycle)")
+            return
+        if self.driver.executing or self._checking is not None:
+            log.warning("joint trajectory ignored: a plan is executing")
+            return
+        _, seconds = self._now()
+        if not msg.points:
+            if self._follower is not None:
+                log.info("joint trajectory: stop, holding position")
+            self._follower = None
+            return
+        try:
+            points = joint_points_from_msg(msg)
+        except ValueError as exc:
+            log.warning(f"joint trajectory ignored: {exc}")
+            return
+        start_ns = ns_from_stamp(msg.header.stamp)
+        start = (start_ns - self._origin_ns) * 1e-9 if start_ns > 0 else seconds
+        if points.times[0] > 0:
+            here = self.driver.state.tips_world.reshape(-1)
+            points = JointPoints(
+                np.concatenate([[0.0], points.times]),
+                np.vstack([here, points.positions]),
+                np.vstack([np.zeros_like(here), points.velocities]),
+            )
+        self._follower = (JointPointsFollower(points), start)
+        log.info(
+            f"joint trajectory: {len(points.times)} points, {points.duration:.3f} s, "
+            f"starting at t = {start:.3f} s"
+        )
+
+    def _follow(self, sample, seconds: float):
+        """The tick's sample under a joint command (idle stages only)."""
+        follower, start = self._follower
+        positions, velocities = follower.sample(seconds - start)
+        tips = positions.reshape(-1, 3)
+        self.driver.move_stages(tips)
+        if seconds - start >= follower.duration:
+            self._follower = None
+        return sample_from(
+            tips, velocities.reshape(-1, 3), sample.object_position, sample.object_orientation
+        )
+
     def _on_tick(self) -> None:
+        self._tick_meter.tick(time.monotonic())
         if self._sim_clock is not None:
             self._sim_clock.tick()  # one step of sim time per control tick
         stamp, seconds = self._now()
@@ -447,6 +662,13 @@ class DriverSimNode(Node):
             self.get_logger().error(status.message)
             tick = self.driver.tick(seconds)
         sample = tick.sample
+        if self._follower is not None and not self.driver.executing:
+            sample = self._follow(sample, seconds)
+        following = float(
+            np.linalg.norm(sample.tips_world - self.driver.state.tips_world, axis=1).max()
+        )
+        self._following_um = max(self._following_um, following)
+        self._margin_um = limit_margin_um(sample.tips_world, self.driver.stages)
         self._tip_pub.publish(
             pose_array_from_tips(sample.tips_world, self._probe_orientations, stamp, self._frame)
         )
@@ -466,14 +688,38 @@ class DriverSimNode(Node):
             self.get_logger().info(event)
 
     def destroy_node(self) -> None:
-        self._checker.shutdown(wait=False, cancel_futures=True)
-        self._acceptor.shutdown()
+        self._active = False
+        self._teardown()
         super().destroy_node()
 
 
 def main(args=None) -> int:
-    """Console script ``probe-driver-sim`` (ROS arguments: ``--ros-args -p time_scale:=20``)."""
-    return spin_node("probe-driver-sim", DriverSimNode, args, config_errors=DriverConfigError)
+    """Console script ``probe-driver-sim`` (ROS arguments: ``--ros-args -p time_scale:=20``).
+
+    ``--no-autostart`` leaves the node unconfigured, for a lifecycle manager (or
+    ``ros2 lifecycle set /probe_driver_sim configure``) to bring up; the default,
+    ``--autostart``, configures and activates it at once.
+    """
+    argv = list(sys.argv if args is None else args)
+    own, ros_args = split_ros_args(argv[1:])
+    parser = argparse.ArgumentParser(
+        prog="probe-driver-sim",
+        description="Simulated four-probe driver (a managed node: docs/driver.md, Lifecycle).",
+    )
+    parser.add_argument(
+        "--autostart",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="configure and activate at start (default); --no-autostart waits unconfigured "
+        "for lifecycle transitions",
+    )
+    opts = parser.parse_args(own)
+    return spin_node(
+        "probe-driver-sim",
+        lambda: DriverSimNode(autostart=opts.autostart),
+        [argv[0] if argv else "probe-driver-sim", *ros_args],
+        config_errors=DriverConfigError,
+    )
 
 
 if __name__ == "__main__":

@@ -14,12 +14,16 @@ the truth.
 
 from __future__ import annotations
 
+import math
 import sys
+import time
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from rclpy.node import Node
 
+from probe_common.health import TickMeter
+from probe_common.ros.diagnostics import DiagnosticsPublisher
 from probe_common.ros.geometry_conversions import pose_from_msg
 from probe_common.ros.interfaces import OBJECT_POSE_MEASURED_TOPIC, OBJECT_POSE_TOPIC, TOPIC_QOS
 from probe_common.ros.node_runner import spin_node
@@ -28,6 +32,7 @@ from probe_common.stamps import ns_from_stamp
 from probe_driver.errors import DriverConfigError
 from probe_driver_sim.conversions import measured_msg_from_measurement
 from probe_driver_sim.disturbances import load_profile
+from probe_driver_sim.health import camera_health
 from probe_driver_sim.vision import DelayLine, VisionModel
 
 
@@ -63,6 +68,12 @@ class VisionSimNode(Node):
         )
         self.create_subscription(PoseStamped, OBJECT_POSE_TOPIC, self._on_truth, TOPIC_QOS)
         self.create_timer(1.0 / self.profile.vision_rate_hz, self._on_timer)
+        # Health: measurements on the node clock (rate), and the wall time of the last one
+        # (staleness: sim time stops with its driver).
+        self._meter = TickMeter(window=2.0)
+        self._last_wall = -math.inf
+        self._latency = math.nan
+        self._diagnostics = DiagnosticsPublisher(self, self._health)
         self.get_logger().info(
             f"ready: profile {self.profile.name!r}, {self.profile.vision_rate_hz:g} Hz, "
             f"noise {self.profile.vision_noise_deg:g}° / {self.profile.vision_noise_um:g} µm, "
@@ -86,9 +97,27 @@ class VisionSimNode(Node):
             return
         stamp, (header, position, orientation) = newest
         self._last_stamp = stamp
+        self._meter.tick(now * 1e-9)
+        self._last_wall = time.monotonic()
+        self._latency = (now - stamp) * 1e-9
         self._pub.publish(
             measured_msg_from_measurement(self.model.measure(stamp, position, orientation), header)
         )
+
+    def _health(self):
+        """The ``/diagnostics`` status of the camera."""
+        return [
+            camera_health(
+                f"{self.get_name()}: camera",
+                "camera (simulated)",
+                meter=self._meter,
+                now=self.get_clock().now().nanoseconds * 1e-9,
+                wall_age=time.monotonic() - self._last_wall,
+                latency=self._latency,
+                nominal_rate=self.profile.vision_rate_hz,
+                nominal_latency=self.profile.vision_latency_s,
+            )
+        ]
 
 
 def main(args=None) -> int:

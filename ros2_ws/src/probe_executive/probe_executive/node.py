@@ -46,6 +46,7 @@ from rclpy.node import Node
 from rclpy.task import Future
 from std_msgs.msg import Empty, String
 
+from probe_common.ros.diagnostics import DiagnosticsPublisher
 from probe_common.ros.interfaces import (
     CANCEL_TOPIC,
     EXECUTE_TOPIC,
@@ -80,6 +81,7 @@ from probe_executive.core import (
     RequestPlan,
 )
 from probe_executive.errors import ExecutiveConfigError
+from probe_executive.health import executive_health
 
 #: Resend period of the handshake request to /plan [s].
 HANDSHAKE_PERIOD = 2.0
@@ -208,6 +210,12 @@ class ExecutiveNode(Node):
         self._timer = self.create_timer(
             TIMER_PERIOD, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME)
         )
+        # Health: the wall time of the newest measurement, goals run, the last outcome.
+        self._measured_wall = -math.inf
+        self._goals = 0
+        self._last_replans = 0
+        self._last_outcome = ""
+        self._diagnostics = DiagnosticsPublisher(self, self._health)
         self.get_logger().info(
             f"ready: /reorient, tolerance {self.settings.tolerance:g} rad "
             f"({math.degrees(self.settings.tolerance):g}°), at most "
@@ -277,6 +285,9 @@ class ExecutiveNode(Node):
         # Kept across goals, also failed ones and other objects' (Executive.held_after).
         self._held = exe.held_after
         self._measured = exe.pose_after
+        self._goals += 1
+        self._last_replans = result.replans
+        self._last_outcome = result.outcome.value + (f": {result.reason}" if result.reason else "")
         if result.outcome == Outcome.SUCCEEDED:
             goal_handle.succeed()
         elif result.outcome == Outcome.CANCELLED and goal_handle.is_cancel_requested:
@@ -378,6 +389,7 @@ class ExecutiveNode(Node):
     def _on_measured(self, msg: PoseWithCovarianceStamped) -> None:
         stamp, position, orientation = measurement_from_msg(msg)
         self._measured = (position, orientation)
+        self._measured_wall = time.monotonic()
         if self._exe is not None:
             self._run(self._exe.on_time(time.monotonic()))
             self._run(self._exe.on_measurement(stamp, position, orientation))
@@ -390,6 +402,21 @@ class ExecutiveNode(Node):
         if key != self._last_feedback:
             self._last_feedback = key
             self._goal_handle.publish_feedback(feedback_msg_from_feedback(fb))
+
+    def _health(self):
+        """The ``/diagnostics`` status of the closed loop."""
+        exe = self._exe
+        return [
+            executive_health(
+                f"{self.get_name()}: executive",
+                "closed-loop executive",
+                phase="idle" if exe is None else exe.phase.value,
+                replans=self._last_replans if exe is None else exe.feedback.replans,
+                goals=self._goals,
+                measurement_age=time.monotonic() - self._measured_wall,
+                last_outcome=self._last_outcome,
+            )
+        ]
 
     def destroy_node(self) -> None:
         self._server.destroy()

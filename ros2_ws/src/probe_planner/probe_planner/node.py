@@ -34,6 +34,7 @@ import traceback
 import uuid
 from dataclasses import replace
 
+from builtin_interfaces.msg import Time
 from probe_msgs.msg import GraphStats, ManipulationPlan
 from probe_msgs.srv import Plan as PlanSrv
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
@@ -43,6 +44,7 @@ from rclpy.parameter import Parameter
 from rclpy.utilities import remove_ros_args
 
 from probe_common.probes import ProbeSet, default_probe_set, load_probe_set
+from probe_common.ros.diagnostics import DiagnosticsPublisher
 from probe_common.ros.interfaces import EXECUTE_TOPIC, PLAN_SERVICE, TOPIC_QOS
 from probe_common.ros.node_runner import spin_node
 from probe_common.ros.parameters import ParameterSpec, declare_parameters
@@ -58,8 +60,13 @@ from probe_planner.core.errors import NoPathError, PlannerError
 from probe_planner.core.objects import is_bundled
 from probe_planner.core.plan import goal_summary
 from probe_planner.core.planner import Planner
+from probe_planner.health import PlannerHealth
 from probe_planner.planner_pool import GraphSource, PlannerPool, log_name, params_label
 from probe_planner.settings import PARAMETERS, PlannerSettings
+
+#: Largest time between two points of a ``/plan`` joint trajectory [s] (the driver's
+#: default control period).
+TRAJECTORY_PERIOD = 0.01
 
 #: ``GraphStats.source`` of each :class:`~probe_planner.planner_pool.GraphSource`.
 _SOURCE_CODES = {
@@ -103,6 +110,13 @@ class PlannerNode(Node):
             self.planner_for(name, PlanOverrides())
         self._service = self.create_service(
             PlanSrv, PLAN_SERVICE, self._on_plan, callback_group=self._plan_group
+        )
+        self.health = PlannerHealth()
+        self._diagnostics = DiagnosticsPublisher(
+            self,
+            lambda: [
+                self.health.status(f"{self.get_name()}: planner", "planner", self.cached_planners)
+            ],
         )
         where = self.settings.objects_dir or "bundled objects only"
         service = self.resolve_service_name(self._service.srv_name)
@@ -160,17 +174,49 @@ class PlannerNode(Node):
         """Number of planners held in memory."""
         return len(self._pool)
 
+    def _fill_trajectory(self, response, plan_msg: ManipulationPlan, planner: Planner) -> None:
+        """The plan's motion from the stages' home as a joint trajectory, with its markers
+        (docs/driver.md, "Joint trajectories"); a plan the driver would refuse from home
+        gets none, and the response's message says why."""
+        from probe_driver.conversions import (
+            driver_plan_from_msg,
+            joint_trajectory_msg_from_points,
+            markers_json_from_points,
+        )
+        from probe_driver.errors import PlanRejectedError
+        from probe_driver.joint_trajectory import joint_points_from_home
+        from probe_driver.stages import default_home_tips
+
+        stages = tuple(planner.probes)
+        try:
+            points = joint_points_from_home(
+                driver_plan_from_msg(plan_msg), stages, default_home_tips(stages), TRAJECTORY_PERIOD
+            )
+        except PlanRejectedError as exc:
+            response.message += f"; no trajectory: {exc}"
+            return
+        response.trajectory = joint_trajectory_msg_from_points(
+            points, Time(), self.settings.frame_id
+        )
+        response.trajectory_markers = markers_json_from_points(points)
+
     def _on_plan(self, request: PlanSrv.Request, response: PlanSrv.Response) -> PlanSrv.Response:
         t0 = time.perf_counter()
         name = log_name(request.object_name)
         log = self.get_logger()
+        query_s = None
+        source = None
         try:
             object_name, plan_request, overrides = request_from_plan_srv(request)
             planner, source = self.planner_and_source(object_name, overrides)
             response.graph = graph_stats_msg_from_stats(planner.graph.stats, source)
             if plan_request.time_limit is None:
                 plan_request = replace(plan_request, time_limit=self.settings.default_time_limit)
-            plan = planner.plan(plan_request)
+            t_query = time.perf_counter()
+            try:
+                plan = planner.plan(plan_request)
+            finally:
+                query_s = time.perf_counter() - t_query
             plan_msg = plan_msg_from_plan(
                 plan,
                 self.settings.frame_id,
@@ -194,6 +240,8 @@ class PlannerNode(Node):
             for repair in plan.mesh_repairs:
                 response.message += f"; mesh: {repair}"
             response.message += goal_summary(plan)
+            if request.include_trajectory:
+                self._fill_trajectory(response, plan_msg, planner)
             if overrides.execute:
                 self._execute_pub.publish(plan_msg)
                 response.message += f"; sent to {self._execute_pub.topic_name}"
@@ -210,6 +258,12 @@ class PlannerNode(Node):
             response.error_code = "INTERNAL"
             response.message = f"internal error: {type(exc).__name__}: {exc}"
         response.planning_time = time.perf_counter() - t0
+        self.health.record(
+            success=response.success,
+            error_code=response.error_code,
+            query_s=query_s,
+            graph_built=None if source is None else source == GraphStats.SOURCE_BUILT,
+        )
         outcome = "ok" if response.success else response.error_code
         line = f"plan {name}: {outcome}, {response.message}, {response.planning_time:.3f} s"
         # rclpy ties a logging call site to one severity: one call per severity.

@@ -23,8 +23,9 @@ from probe_common.execution import ExecutionState
 from probe_common.probes import Probe
 from probe_common.rotations import angle_between
 from probe_driver.stages import home_tips_world
+from probe_driver.status import DriverStatus
 from probe_driver_sim.disturbances import DisturbanceProfile, Disturbances
-from probe_driver_sim.driver import DriverStatus, SimulatedDriver
+from probe_driver_sim.driver import SimulatedDriver
 from probe_driver_sim.vision import DelayLine, VisionModel
 from probe_executive.core import (
     Cancel,

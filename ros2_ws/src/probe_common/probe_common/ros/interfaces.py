@@ -22,6 +22,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 __all__ = [
     "CANCEL_TOPIC",
     "CLOCK_TOPIC",
+    "DEFAULT_CONTROLLER",
+    "DIAGNOSTICS_TOPIC",
     "DISTURBANCES_TOPIC",
     "EXECUTE_TOPIC",
     "EXECUTION_STATUS_TOPIC",
@@ -29,6 +31,7 @@ __all__ = [
     "FOLLOWER_QOS",
     "FOLLOWER_QOS_DEPTH",
     "JOINT_STATES_TOPIC",
+    "JOINT_TRAJECTORY_TOPIC",
     "OBJECT_POSE_MEASURED_TOPIC",
     "OBJECT_POSE_TOPIC",
     "PLAN_SERVICE",
@@ -73,6 +76,14 @@ EXECUTIVE_EVENTS_TOPIC = "executive_events"
 SCENE_TOPIC = "scene"
 #: ``rosgraph_msgs/msg/Clock``: simulated time, when a node runs faster than real time.
 CLOCK_TOPIC = "/clock"
+#: ``diagnostic_msgs/msg/DiagnosticArray``: every node's health, ~1 Hz (absolute, as
+#: diagnostic_updater publishes it: one per ROS graph).
+DIAGNOSTICS_TOPIC = "/diagnostics"
+#: ``trajectory_msgs/msg/JointTrajectory`` under a controller's name: joint_trajectory_
+#: controller's topic interface (the simulator takes it; the bridge sends on it).
+JOINT_TRAJECTORY_TOPIC = "joint_trajectory"
+#: The default controller name of that interface.
+DEFAULT_CONTROLLER = "joint_trajectory_controller"
 
 
 def absolute(name: str) -> str:
