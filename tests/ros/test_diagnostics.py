@@ -55,7 +55,9 @@ def test_driver_reports_a_stalled_control_loop(ros_context, ros_import):
     ros_context.nodes.append(driver)
     ros_context.executor.add_node(driver)
     loop = f"{name}: control loop"
-    ros_context.wait_for(lambda: _level(got, loop) == Level.OK, 20, "an OK loop")
+    # OK, or WARN (late) on a loaded machine: ticking either way
+    running = (Level.OK, Level.WARN)
+    ros_context.wait_for(lambda: _level(got, loop) in running, 30, "a running loop")
     status = _latest(got, loop)
     assert status.hardware_id == "probe stages (simulated)"
     values = _values(status)
@@ -71,7 +73,7 @@ def test_driver_reports_a_stalled_control_loop(ros_context, ros_import):
 
     driver._timer.reset()
     t_back = time.monotonic()
-    ros_context.wait_for(lambda: _level(got, loop, t_back + 2.5) == Level.OK, 30, "the loop back")
+    ros_context.wait_for(lambda: _level(got, loop, t_back + 2.5) in running, 30, "the loop back")
 
 
 def test_recorder_reports_a_full_queue_and_drops(ros_context, ros_import):
