@@ -25,7 +25,7 @@ def test_lifecycle_transitions_across_processes(python_process, ros_context, ros
     from probe_msgs.msg import ExecutionStatus, ManipulationPlan
     from sensor_msgs.msg import JointState
 
-    from probe_driver_sim.conversions import plan_msg_from_driver_plan
+    from probe_driver.conversions import plan_msg_from_driver_plan
     from probe_driver_sim.synthetic import default_synthetic_plan
 
     ns = f"/lc_{uuid.uuid4().hex[:8]}"

@@ -35,9 +35,9 @@ def test_bridge_runs_a_plan_like_the_simulator(
     from trajectory_msgs.msg import JointTrajectory
 
     from probe_common.stamps import ns_from_stamp
+    from probe_driver.conversions import plan_msg_from_driver_plan
     from probe_driver.plan_records import DriverState
     from probe_driver.validation import prepare_execution
-    from probe_driver_sim.conversions import plan_msg_from_driver_plan
 
     tag = uuid.uuid4().hex[:6]
     stages_ns, bridge_ns, direct_ns = f"/stages_{tag}", f"/bridge_{tag}", f"/direct_{tag}"

@@ -129,3 +129,49 @@ def test_an_internal_error_is_one_line_without_a_traceback(cache, capsys, monkey
     assert err.splitlines()[-1] == (
         "probe-plan: internal error [INTERNAL]: RuntimeError: forced by the test"
     )
+
+
+def test_trajectory_is_the_drivers_motion_as_joint_points(cache, tmp_path, capsys, stages, home):
+    """--trajectory: the twelve axes from home (m, m/s, time_from_start) and the markers,
+    the same motion the driver builds for the plan (its duration, its segment starts)."""
+    pytest.importorskip("probe_msgs.msg")
+    import numpy as np
+
+    plan_out, traj_out = tmp_path / "plan.json", tmp_path / "traj.json"
+    code = main(
+        [
+            "--object",
+            "cam",
+            "--goal",
+            GOAL,
+            "--cache-dir",
+            cache,
+            "--output",
+            str(plan_out),
+            "--trajectory",
+            str(traj_out),
+            "--quiet",
+        ]
+    )
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert f"trajectory written to {traj_out}" in captured.out
+    doc = json.loads(traj_out.read_text())
+    assert doc["format"] == "probe-joint-trajectory/1"
+    assert doc["joint_names"] == [f"probe{k}_{a}" for k in range(1, 5) for a in "xyz"]
+    times = np.array([p["time_from_start"] for p in doc["points"]])
+    positions = np.array([p["positions"] for p in doc["points"]]) * 1e6  # µm
+    velocities = np.array([p["velocities"] for p in doc["points"]])
+    assert times[0] == 0.0 and np.all(np.diff(times) > 0) and np.diff(times).max() <= 0.01 + 1e-9
+    np.testing.assert_allclose(positions[0].reshape(4, 3), home, atol=1e-6)
+    assert not velocities[0].any() and not velocities[-1].any()  # rest to rest
+    markers = doc["markers"]
+    assert markers[0] == {"time_from_start": 0.0, "step": -1, "phase": "approach", "grasp": None}
+    steps = {m["step"] for m in markers}
+    plan_steps = json.loads(plan_out.read_text())["steps"]
+    assert steps == set(range(-1, len(plan_steps)))
+    kinds = {m["phase"] for m in markers}
+    assert "rotate" in kinds and {"attach", "detach"} <= kinds  # the demo plan has gaits
+    # every marker is a point (a segment start is a stop)
+    for m in markers:
+        assert np.min(np.abs(times - m["time_from_start"])) < 1e-9

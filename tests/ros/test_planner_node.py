@@ -256,6 +256,36 @@ def test_the_simulated_driver_accepts_the_plan(cell):
     assert plan_problems(driver_plan_from_msg(plan), stages, state) == []
 
 
+def test_the_plan_comes_as_a_joint_trajectory_when_asked(cell):
+    """include_trajectory: the driver's motion for the plan from the default home, as a
+    JointTrajectory of the twelve axes, with its markers; nothing when not asked."""
+    import json
+
+    import numpy as np
+
+    from probe_driver.conversions import driver_plan_from_msg, joint_points_from_msg
+    from probe_driver.joint_trajectory import joint_points_from_home
+    from probe_driver.stages import default_home_tips
+    from probe_driver_sim.config import load_stages
+
+    plain = cell.call(plan_request(cell.goal))
+    assert plain.success and not plain.trajectory.points and plain.trajectory_markers == ""
+    response = cell.call(plan_request(cell.goal, include_trajectory=True))
+    plan = _assert_valid_plan(cell, response)
+    traj = response.trajectory
+    assert list(traj.joint_names) == [f"probe{k}_{a}" for k in range(1, 5) for a in "xyz"]
+    got = joint_points_from_msg(traj)
+    stages = load_stages()
+    want = joint_points_from_home(
+        driver_plan_from_msg(plan), stages, default_home_tips(stages), 0.01
+    )
+    np.testing.assert_allclose(got.times, want.times, atol=1e-9)
+    np.testing.assert_allclose(got.positions, want.positions, atol=1e-6)  # µm
+    markers = json.loads(response.trajectory_markers)
+    assert [m["phase"] for m in markers] == [m.phase for m in want.markers]
+    assert markers[0]["step"] == -1 and markers[-1]["step"] == len(plan.steps) - 1
+
+
 def _unreachable_goal(cell, monkeypatch):
     """A goal bracket cannot reach at N = 3; if every candidate was reachable, the planner
     is made to say NO_PATH (what is tested is the error's way back, not the search)."""

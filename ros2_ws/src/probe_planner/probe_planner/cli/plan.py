@@ -92,6 +92,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="write the probe-plan/1 JSON here (probe-no-plan/1 when no plan exists)",
     )
+    p.add_argument(
+        "--trajectory",
+        type=Path,
+        default=None,
+        help="also write the plan's motion from the stages' home as a joint trajectory "
+        "(probe-joint-trajectory/1 JSON: the twelve axes, m, m/s, time_from_start, and the "
+        "gait and contact markers; docs/driver.md)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress output")
     return p
 
@@ -179,6 +187,24 @@ def main(argv: list[str] | None = None) -> int:
         if not _write(args.output, plan_to_json(plan), "the plan"):
             return 2
         print(f"plan written to {args.output}")
+    if args.trajectory:
+        import json
+
+        from probe_driver.errors import PlanRejectedError
+        from probe_planner.cli.trajectory import trajectory_document
+
+        try:
+            document = trajectory_document(planner, plan)
+        except PlanRejectedError as exc:
+            print(f"probe-plan: no trajectory: {_one_line(exc)}", file=sys.stderr)
+            return 2
+        if not _write(args.trajectory, json.dumps(document), "the trajectory"):
+            return 2
+        print(
+            f"trajectory written to {args.trajectory} ({len(document['points'])} points, "
+            f"{document['points'][-1]['time_from_start']:.3f} s, "
+            f"{len(document['markers'])} markers)"
+        )
     return 0
 
 
