@@ -163,6 +163,12 @@ class TrajectoryBridge:
         self._status = running_status(plan, trajectory, 0.0)
         return self._status, BridgeCommand(self._points, self._start)
 
+    def reschedule(self, start_time: float) -> None:
+        """Start the running plan's command at ``start_time`` [s] instead (the node stamps
+        the command when it is built, which takes a while for a long plan)."""
+        if self._trajectory is not None:
+            self._start = float(start_time)
+
     def tick(self, now: float) -> DriverStatus:
         """The status at ``now`` [s] (success once the goal is reached, or a timeout)."""
         if self._trajectory is None:

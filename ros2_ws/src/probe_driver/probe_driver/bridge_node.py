@@ -53,7 +53,7 @@ PARAMETERS = {
     "frame_id": ("world", "frame of the published headers"),
     "point_period": (0.01, "largest time between two trajectory points [s]"),
     "status_rate": (50.0, "execution_status rate [Hz]"),
-    "lead_time": (0.1, "a command starts this long after it is sent [s]"),
+    "lead_time": (0.5, "a command starts this long after it is sent [s]"),
     "path_tolerance_um": (50.0, "a tip farther than this from its path fails the plan [µm]"),
     "goal_tolerance_um": (1.0, "every tip within this of the goal ends the plan [µm]"),
     "goal_time_s": (5.0, "the goal must be reached within this after the nominal end [s]"),
@@ -132,12 +132,13 @@ class TrajectoryBridgeNode(Node):
         if command is None or command.points is None:
             self._command_pub.publish(JointTrajectory())  # empty: hold where they are
             return
-        sec, nanosec = sec_nanosec_from_ns(round(command.start_time * 1e9))
-        self._command_pub.publish(
-            joint_trajectory_msg_from_points(
-                command.points, Time(sec=sec, nanosec=nanosec), self._frame
-            )
-        )
+        msg = joint_trajectory_msg_from_points(command.points, Time(), self._frame)
+        # Stamped once built (thousands of points take a while): due lead_time from now.
+        start = self._now()[1] + self.bridge.lead_time
+        sec, nanosec = sec_nanosec_from_ns(round(start * 1e9))
+        msg.header.stamp = Time(sec=sec, nanosec=nanosec)
+        self.bridge.reschedule(start)
+        self._command_pub.publish(msg)
 
     def _on_execute(self, msg: ManipulationPlan) -> None:
         stamp, now = self._now()
