@@ -77,6 +77,10 @@ def test_probe_cell_runs_records_and_reviews(demo):
     assert {"probe_planner: planner", "probe_recorder: recorder"} <= health, health
     assert {"probe_driver_sim: control loop", "probe_driver_sim: stages"} <= health, health
     assert "driver configured and active (lifecycle)" in text
+    from probe_cell.review.data import load_recording
+
+    rec = load_recording(data)  # the review's health strip reads them
+    assert rec.health_time_s.size > 3 and set(rec.health_level.tolist()) <= {0, 1, 2, 3}
     plan_id = dict(read_metadata(data))["probe_cell.plan"]["plan_id"]
     assert plan_id in text
     assert any(

@@ -63,7 +63,9 @@ def test_driver_reports_a_stalled_control_loop(ros_context, ros_import):
     values = _values(status)
     # the figures agree with each other (their values are load, not asserted: benchmarks)
     assert float(values["period_ms"]) > 0 and int(values["ticks"]) > 0, values
-    assert float(values["rate_hz"]) == pytest.approx(1e3 / float(values["period_ms"]), rel=1e-4), values
+    assert float(values["rate_hz"]) == pytest.approx(1e3 / float(values["period_ms"]), rel=1e-4), (
+        values
+    )
     stages = _latest(got, f"{name}: stages")
     assert stages is not None and _values(stages)["lifecycle"] == "active"
     assert _values(stages)["state"] == "idle"

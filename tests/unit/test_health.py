@@ -218,3 +218,27 @@ def test_recorder_drops_and_full_queue():
     for seq in (1, 5, 2, 6):
         multi.intake("/m").on_message(seq, seq, seq)
     assert multi.status("r", "hw", file_bytes=None, disk_free_bytes=None, messages=4).level == 0
+
+
+def test_health_strip_is_the_worst_latest_level_against_brute_force():
+    from probe_cell.review.data import health_strip
+
+    rng = np.random.default_rng(11)
+    names = ["a: x", "b: y", "c: z"]
+    reports = sorted(
+        (int(t), names[int(k)], int(v))
+        for t, k, v in zip(
+            rng.integers(0, 50, 200),
+            rng.integers(0, 3, 200),
+            rng.integers(0, 4, 200),
+            strict=True,
+        )
+    )
+    times, levels = health_strip(reports)
+    assert times == sorted(set(t for t, _, _ in reports))
+    for t, level in zip(times, levels, strict=True):
+        latest = {}
+        for stamp, name, v in reports:
+            if stamp <= t:
+                latest[name] = v
+        assert level == max(latest.values())

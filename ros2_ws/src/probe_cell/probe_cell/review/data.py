@@ -47,6 +47,7 @@ __all__ = [
     "contact_ids_at",
     "format_force_un",
     "gait_forces_un",
+    "health_strip",
     "held_indices",
     "load_recording",
     "nearest_indices",
@@ -101,6 +102,11 @@ class RunRecording:
         ``ExecutionStatus.step_progress`` (0..1).
     plan_document : dict or None
         The plan's JSON document as recorded (shown on the page as it is), if any.
+    health_time_s : ndarray, shape (H,)
+        Times of the ``/diagnostics`` reports [s] (header stamps).
+    health_level : ndarray of int, shape (H,)
+        The cell's health from then on: the worst level (0 OK, 1 WARN, 2 ERROR, 3 STALE)
+        of the latest status of every component reported so far (:func:`health_strip`).
     """
 
     t0_ns: int
@@ -117,6 +123,8 @@ class RunRecording:
     topic_counts: dict[str, int] = field(default_factory=dict)
     status_progress: np.ndarray = field(default_factory=lambda: np.zeros(0))
     plan_document: dict | None = None
+    health_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    health_level: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def end_s(self) -> float:
@@ -164,6 +172,7 @@ def load_recording(
     object_topic: str = "/object_pose",
     status_topic: str = "/execution_status",
     plan_topic: str = "/execute",
+    health_topic: str = "/diagnostics",
 ) -> RunRecording:
     """Read a recording into arrays (decoding with the ``mcap_ros2`` decoder).
 
@@ -171,9 +180,9 @@ def load_recording(
     ----------
     source : path, bytes or IO[bytes]
         A complete MCAP recording.
-    tip_topic, object_topic, status_topic, plan_topic : str
+    tip_topic, object_topic, status_topic, plan_topic, health_topic : str
         Topic names of the tip poses (PoseArray, 4 poses), object pose (PoseStamped),
-        execution status and plans.
+        execution status, plans and health (DiagnosticArray).
 
     Returns
     -------
@@ -191,6 +200,7 @@ def load_recording(
     st_t: list[int] = []
     st: list[tuple[int, int, float]] = []
     plan_texts: list[str] = []
+    health: list[tuple[int, str, int]] = []
     counts: dict[str, int] = {}
     for record, msg in iter_decoded_messages(source):
         counts[record.topic] = counts.get(record.topic, 0) + 1
@@ -208,6 +218,9 @@ def load_recording(
             st.append((int(msg.state), int(msg.step_index), float(msg.step_progress)))
         elif record.topic == plan_topic:
             plan_texts.append(getattr(msg, "plan_json", ""))
+        elif record.topic == health_topic:
+            stamp = stamp_ns_or(msg, record.log_time_ns)
+            health += [(stamp, s.name, int(s.level)) for s in msg.status]
     if not tips and not obj:
         raise RecordingError(
             f"the recording has no {tip_topic} (PoseArray) nor {object_topic} (PoseStamped) "
@@ -235,6 +248,8 @@ def load_recording(
     unset = np.linalg.norm(obj_arr[:, 3:], axis=1) == 0
     obj_arr[unset, 3:] = [0.0, 0.0, 0.0, 1.0]
     st_arr = np.asarray(st, dtype=float).reshape(-1, 3)[st_order]
+    health.sort(key=lambda h: h[0])
+    health_t, health_level = health_strip(health)
     return RunRecording(
         t0_ns=int(t0),
         tip_time_s=rel(tips_t)[tip_order],
@@ -250,7 +265,39 @@ def load_recording(
         topic_counts=counts,
         status_progress=st_arr[:, 2],
         plan_document=plan,
+        health_time_s=rel(health_t),
+        health_level=health_level,
     )
+
+
+def health_strip(reports) -> tuple[list[int], np.ndarray]:
+    """The cell's health over time from ``/diagnostics`` statuses.
+
+    Parameters
+    ----------
+    reports : sequence of (int, str, int)
+        (stamp [ns], status name, level) in stamp order.
+
+    Returns
+    -------
+    times : list of int
+        The distinct report stamps [ns].
+    levels : ndarray of int, shape (len(times),)
+        From each time on: the worst level of the latest status of every component seen
+        so far (a component keeps its last level until it reports again).
+    """
+    latest: dict[str, int] = {}
+    times: list[int] = []
+    levels: list[int] = []
+    for stamp, name, level in reports:
+        latest[name] = level
+        worst = max(latest.values())
+        if times and times[-1] == stamp:
+            levels[-1] = worst
+        else:
+            times.append(stamp)
+            levels.append(worst)
+    return times, np.asarray(levels, dtype=np.int64)
 
 
 def clock_description(run: dict[str, str]) -> str:

@@ -112,6 +112,7 @@ def render_timeline(rec: RunRecording, path: str | os.PathLike) -> Path:
         colour = KIND_COLOURS.get(seg.kind, "#999999")
         for ax in axes:
             ax.axvspan(seg.start_s, seg.end_s, color=colour, alpha=0.15, lw=0)
+    _health_strip(ax_rpy, rec)
     handles = [Rectangle((0, 0), 1, 1, color=c, alpha=0.3) for c in KIND_COLOURS.values()]
     handles.append(Rectangle((0, 0), 1, 1, color=APPROACH_COLOUR, alpha=0.4))
     fig.legend(handles, [*KIND_COLOURS, "approach"], loc="lower center", ncol=4, title="step kind")
@@ -123,6 +124,22 @@ def render_timeline(rec: RunRecording, path: str | os.PathLike) -> Path:
     path = Path(path)
     fig.savefig(path, format="png")
     return path
+
+
+#: Colours of the health strip by ``/diagnostics`` level (OK, WARN, ERROR, STALE).
+HEALTH_COLOURS = ("#2ca02c", "#ff7f0e", "#d62728", "#7f7f7f")
+
+
+def _health_strip(ax, rec: RunRecording) -> None:
+    """The cell's health (worst ``/diagnostics`` level of all components) as a band along
+    the bottom of ``ax``: green OK, orange WARN, red ERROR, grey STALE."""
+    if not rec.health_time_s.size:
+        return
+    ends = np.append(rec.health_time_s[1:], max(rec.end_s, rec.health_time_s[-1]))
+    for start, end, level in zip(rec.health_time_s, ends, rec.health_level, strict=True):
+        colour = HEALTH_COLOURS[min(int(level), len(HEALTH_COLOURS) - 1)]
+        ax.axvspan(start, end, ymin=0.0, ymax=0.05, color=colour, lw=0)
+    ax.text(0.005, 0.06, "health (/diagnostics)", transform=ax.transAxes, fontsize=7, va="bottom")
 
 
 def _time_ticks(warp: TimeWarp, segments, end_s: float) -> list[float]:
