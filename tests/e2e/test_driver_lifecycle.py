@@ -124,7 +124,11 @@ def test_lifecycle_transitions_across_processes(python_process, ros_context, ros
     ros_context.wait_for(
         lambda: execute.get_subscription_count() == 0, 20, "the driver's /execute gone"
     )
-    assert transition(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+    # configure again (parameters read again), then shut down from inactive
+    assert transition(Transition.TRANSITION_CONFIGURE)
+    assert state_id() == State.PRIMARY_STATE_INACTIVE
+    ros_context.wait_for(lambda: execute.get_subscription_count() > 0, 20, "/execute again")
+    assert transition(Transition.TRANSITION_INACTIVE_SHUTDOWN)
     assert state_id() == State.PRIMARY_STATE_FINALIZED
     assert child.alive()
     child.popen.send_signal(signal.SIGINT)
