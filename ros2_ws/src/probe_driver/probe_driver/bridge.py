@@ -33,7 +33,7 @@ from probe_driver.errors import PlanRejectedError
 from probe_driver.joint_trajectory import JointPoints, joint_points_from_trajectory
 from probe_driver.plan_records import DriverPlan, DriverState
 from probe_driver.stages import check_stages
-from probe_driver.status import DriverStatus, running_status, step_label
+from probe_driver.status import DriverStatus, rejected_status, running_status, step_label
 from probe_driver.trajectory import Trajectory
 from probe_driver.validation import prepare_execution
 
@@ -148,12 +148,7 @@ class TrajectoryBridge:
             except PlanRejectedError as exc:
                 reason = str(exc)
         if reason:
-            status = DriverStatus(
-                ExecutionState.REJECTED,
-                plan.plan_id,
-                step_count=len(plan.steps),
-                message=f"plan {plan.plan_id!r} rejected: {reason}",
-            )
+            status = rejected_status(plan.plan_id, len(plan.steps), reason)
             if self._trajectory is None:
                 self._status = status
             return status, None
@@ -212,9 +207,7 @@ class TrajectoryBridge:
 
     def refuse(self, plan_id: str, reason: str) -> DriverStatus:
         """A plan that could not even be read (the running one, if any, goes on)."""
-        status = DriverStatus(
-            ExecutionState.REJECTED, plan_id, message=f"plan {plan_id!r} rejected: {reason}"
-        )
+        status = rejected_status(plan_id, 0, reason)
         if self._trajectory is None:
             self._status = status
         return status

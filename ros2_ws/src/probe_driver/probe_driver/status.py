@@ -16,7 +16,7 @@ from probe_common.execution import ExecutionPhase, ExecutionState
 from probe_driver.plan_records import DriverPlan
 from probe_driver.trajectory import Trajectory
 
-__all__ = ["DriverStatus", "running_status", "step_label"]
+__all__ = ["DriverStatus", "rejected_status", "running_status", "step_label"]
 
 
 @dataclass(frozen=True)
@@ -65,4 +65,14 @@ def running_status(plan: DriverPlan, trajectory: Trajectory, tau: float) -> Driv
         if approach
         else step_label(i, n, plan.steps[i].kind.name.lower()),
         ExecutionPhase.APPROACH if approach else ExecutionPhase.STEP,
+    )
+
+
+def rejected_status(plan_id: str, step_count: int, reason: str) -> DriverStatus:
+    """The ``REJECTED`` status of a refused plan: ``plan 'x' rejected: <reason>``."""
+    return DriverStatus(
+        ExecutionState.REJECTED,
+        plan_id,
+        step_count=step_count,
+        message=f"plan {plan_id!r} rejected: {reason}",
     )

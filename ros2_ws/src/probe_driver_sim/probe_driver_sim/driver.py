@@ -26,7 +26,7 @@ from probe_driver.errors import DriverConfigError, PlanRejectedError
 from probe_driver.plan_records import DriverPlan, DriverState
 from probe_driver.segments import MotionSample
 from probe_driver.stages import check_stages
-from probe_driver.status import DriverStatus, running_status, step_label
+from probe_driver.status import DriverStatus, rejected_status, running_status, step_label
 from probe_driver.trajectory import Trajectory, static_sample
 from probe_driver.validation import prepare_execution
 from probe_driver_sim.disturbances import DisturbanceEvent, Disturbances
@@ -322,12 +322,7 @@ class SimulatedDriver:
         if not reason and prepared.state is not self._state:
             reason = "the stages moved while the plan was being checked"
         if reason:
-            status = DriverStatus(
-                ExecutionState.REJECTED,
-                plan.plan_id,
-                step_count=len(plan.steps),
-                message=f"plan {plan.plan_id!r} rejected: {reason}",
-            )
+            status = rejected_status(plan.plan_id, len(plan.steps), reason)
             if self._trajectory is None:  # a running plan keeps its status
                 self._status = status
             return status
@@ -343,12 +338,7 @@ class SimulatedDriver:
 
     def refuse(self, plan_id: str, step_count: int, reason: str) -> DriverStatus:
         """Reject a plan that could not even be read (the running plan, if any, goes on)."""
-        status = DriverStatus(
-            ExecutionState.REJECTED,
-            plan_id,
-            step_count=step_count,
-            message=f"plan {plan_id!r} rejected: {reason}",
-        )
+        status = rejected_status(plan_id, step_count, reason)
         if self._trajectory is None:
             self._status = status
         return status
