@@ -11,7 +11,7 @@ import uuid
 
 import numpy as np
 import pytest
-from conftest import wait_for
+from helpers.ros import wait_for
 
 pytestmark = [pytest.mark.ros, pytest.mark.e2e, pytest.mark.slow]
 

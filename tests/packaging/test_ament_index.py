@@ -15,7 +15,8 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from conftest import REPO_ROOT, wait_for
+from helpers.ros import wait_for
+from helpers.tiers import REPO_ROOT
 
 pytestmark = [pytest.mark.packaging]
 
