@@ -62,7 +62,7 @@ UNIT_TESTS_BY_PACKAGE: dict[str, tuple[str, ...]] = {
     "probe_driver": ("test_driver_motion", "test_driver_no_planner"),
     "probe_driver_sim": ("test_disturbances",),
     "probe_executive": ("test_executive_core",),
-    "probe_tools": ("test_bench_ab", "test_parts"),
+    "probe_tools": ("test_bench_ab", "test_networkx_reference", "test_parts"),
 }
 REPOSITORY_UNIT_TESTS = (
     "test_doc_references",

@@ -60,8 +60,13 @@ class NetworkxAStar:
             zip(src.tolist(), a.indices[lo:].tolist(), a.data[lo:].tolist(), strict=True)
         )
         g.add_weighted_edges_from((s, int(v), 0.0) for v in q.sources)
+        # A node can be a target more than once (a direct rotation into the goal and a
+        # way through the retry's local patch): a DiGraph keeps one weight per edge, the
+        # last added, so keep each target's cheapest terminal cost explicitly.
+        order = np.lexsort((q.target_cost, q.targets))
+        tgt, first = np.unique(q.targets[order], return_index=True)
         g.add_weighted_edges_from(
-            (int(v), t, float(c)) for v, c in zip(q.targets, q.target_cost, strict=True)
+            (int(v), t, float(c)) for v, c in zip(tgt, q.target_cost[order][first], strict=True)
         )
         g.add_node(s)
         g.add_node(t)
