@@ -60,8 +60,10 @@ UNIT_TESTS_BY_PACKAGE: dict[str, tuple[str, ...]] = {
         "test_symmetry",
     ),
     "probe_driver": ("test_driver_motion", "test_driver_no_planner"),
-    "probe_driver_sim": ("test_disturbances",),
+    "probe_driver_sim": ("test_disturbances", "test_joint_trajectory"),
     "probe_executive": ("test_executive_core",),
+    # The health of all five nodes: the cell is the package that depends on them all.
+    "probe_cell": ("test_health",),
     "probe_tools": ("test_bench_ab", "test_networkx_reference", "test_parts"),
 }
 REPOSITORY_UNIT_TESTS = (

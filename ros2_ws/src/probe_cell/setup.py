@@ -15,6 +15,7 @@ setup(
         ("share/" + package_name, ["package.xml"]),
     ],
     install_requires=["setuptools"],
+    tests_require=["pytest"],
     zip_safe=False,
     maintainer="Probe cell developers",
     maintainer_email="dev@example.invalid",
