@@ -64,6 +64,8 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     node.create_subscription(
         ExecutionStatus, interfaces.EXECUTION_STATUS_TOPIC, statuses.append, 100
     )
+    tips: list = []
+    node.create_subscription(PoseArray, interfaces.TIP_POSES_TOPIC, tips.append, 100)
     execute_pub = node.create_publisher(
         ManipulationPlan, interfaces.EXECUTE_TOPIC, interfaces.TOPIC_QOS
     )
@@ -98,10 +100,11 @@ def test_plan_execute_record_replay(ros_context, python_process, tmp_path):
     assert not any(
         s.state in (ExecutionStatus.STATE_REJECTED, ExecutionStatus.STATE_FAILED) for s in statuses
     )
-    # The recorder receives what we receive: once 30 more samples (0.3 s at 100 Hz) reached
-    # us after the end, the final poses have reached it too.
-    n_done = len(statuses)
-    ros_context.wait_for(lambda: len(statuses) >= n_done + 30, 30, "samples after the end")
+    # The recorder receives what we receive: once 30 more tip samples (0.3 s at 100 Hz)
+    # reached us after the end, the final poses have reached it too. (Tips, not statuses:
+    # the idle driver's status is a 1 Hz heartbeat.)
+    n_done = len(tips)
+    ros_context.wait_for(lambda: len(tips) >= n_done + 30, 30, "tip samples after the end")
 
     # Stop the driver (its idle stream would mix with the replay) and the recorder.
     driver.popen.terminate()
