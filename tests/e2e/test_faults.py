@@ -350,9 +350,13 @@ def test_planner_restarted_reloads_its_cache(ros_context, ros_import, python_pro
     assert res2.graph.source in (res2.graph.SOURCE_DISK_CACHE, res2.graph.SOURCE_MEMORY)
     assert "loaded from cache" in second.output()
     assert time.monotonic() - t0 < 60
-    # Much faster: the first answer built the graph, the second only reads it.
-    assert res2.planning_time < res1.planning_time / 4, (res1.planning_time, res2.planning_time)
-    assert res2.graph.build_time < res1.graph.build_time / 10
+    # The first answer built the graph, the second only read it. (The whole planning time
+    # is no measure of that any more: the cold build on both cores is now about as long as
+    # the reload plus the first query's kernel load.)
+    assert res2.graph.build_time < res1.graph.build_time / 10, (
+        res1.graph.build_time,
+        res2.graph.build_time,
+    )
     # The same graph, so the same plan.
     for field in ("nodes", "rotation_edges", "gait_edges", "contacts", "orientations"):
         assert getattr(res2.graph, field) == getattr(res1.graph, field), field
