@@ -99,6 +99,16 @@ class LiveCell:
         proc = self.start(["-m", "probe_cell.recorder", "--output", str(path), "--topics", *items])
         self.procs["recorder"] = proc
         proc.wait_for_output("recording", 60)
+        # "recording" says the recorder subscribed, not that the cell's publishers have
+        # discovered it: an event published in between (a goal's first) is never recorded.
+        # The cell's nodes discover it about when this process does.
+        for t in topics:
+            topic = self.topic(t)
+            self.ros.wait_for(
+                lambda topic=topic: self.node.count_subscribers(topic) >= 1,
+                30,
+                f"the recorder's subscription to {topic} discovered",
+            )
         return proc
 
     def logs(self) -> str:
