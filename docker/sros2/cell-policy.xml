@@ -8,6 +8,7 @@
             <topic>execute</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
+            <topic>diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>clock</topic>
@@ -43,6 +44,7 @@
             <topic>clock</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
+            <topic>diagnostics</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>
@@ -71,6 +73,7 @@
             <topic>executive_events</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
+            <topic>diagnostics</topic>
           </topics>
           <topics subscribe="ALLOW">
             <topic>execution_status</topic>
@@ -102,6 +105,7 @@
             <topic>object_pose_measured</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
+            <topic>diagnostics</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>
@@ -130,10 +134,12 @@
             <topic>disturbances</topic>
             <topic>executive_events</topic>
             <topic>parameter_events</topic>
+            <topic>diagnostics</topic>
           </topics>
           <topics publish="ALLOW">
             <topic>rosout</topic>
             <topic>parameter_events</topic>
+            <topic>diagnostics</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>

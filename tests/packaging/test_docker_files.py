@@ -63,6 +63,9 @@ ROS_BASE_MODULES = {
     "builtin_interfaces",
     "rcl_interfaces",
     "rosgraph_msgs",  # /clock; rcl_interfaces' repository, part of ros_core
+    "lifecycle_msgs",  # the managed driver; rcl_interfaces' repository (rclpy needs it)
+    "diagnostic_msgs",  # /diagnostics; common_interfaces
+    "trajectory_msgs",  # the joint-trajectory bridge; common_interfaces
     "ament_index_python",
     "rosidl_runtime_py",
     "rosbag2_py",
@@ -748,7 +751,7 @@ def test_security_policy_matches_the_nodes():
         for n in ast.walk(ast.parse(recorder_py.read_text()))
         if isinstance(n, ast.AnnAssign) and getattr(n.target, "id", "") == "CELL_TOPICS"
     )
-    assert None not in cell_topics and len(cell_topics) == 7
+    assert None not in cell_topics and len(cell_topics) == 8
     assert {t.lstrip("/") for t in cell_topics} <= _allowed(recorder, "topic", "subscribe")
     scene = enclaves["/probe_scene"]
     assert _string_calls(scene_py, "create_publisher", 1) <= _allowed(scene, "topic", "publish")
@@ -772,8 +775,10 @@ def test_security_policy_matches_the_nodes():
     )
     assert "reorient" in _allowed(executive, "action", "execute")
     assert "reorient" in _allowed(enclaves["/probe_operator"], "action", "call")
-    # The recorder only listens.
-    assert _allowed(recorder, "topic", "publish") <= {"rosout", "parameter_events"}
+    # The recorder only listens (and reports its own health, as every node does).
+    assert _allowed(recorder, "topic", "publish") <= {"rosout", "parameter_events", "diagnostics"}
+    for enclave in ("/probe_planner", "/probe_driver_sim", "/probe_executive", "/probe_vision_sim"):
+        assert "diagnostics" in _allowed(enclaves[enclave], "topic", "publish"), enclave
     # The operator calls /plan and may cancel; the planner serves /plan.
     assert "plan" in _allowed(enclaves["/probe_operator"], "service", "request")
     assert "cancel" in _allowed(enclaves["/probe_operator"], "topic", "publish")
