@@ -66,6 +66,12 @@ def test_without_a_camera_a_goal_ends_aborted_naming_the_topic_or_runs_open_loop
     # A new driver (holding nothing), and open loop switched on live, as `ros2 param set`.
     cell.procs["driver"].stop()
     cell.run("driver")
+    # The new driver's /execute subscription discovered before the next plan goes out (a
+    # plan published before the executive matches it is lost: the goal then waits 120 s).
+    execute = cell.topic(interfaces.EXECUTE_TOPIC)
+    cell.ros.wait_for(
+        lambda: cell.node.count_subscribers(execute) >= 1, 30, "the new driver's /execute"
+    )
     _set_parameter(cell, "probe_executive", "open_loop", True)
     statuses.clear()
     status, result = cell.reorient(cell.goal())
