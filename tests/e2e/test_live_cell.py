@@ -66,12 +66,8 @@ def test_without_a_camera_a_goal_ends_aborted_naming_the_topic_or_runs_open_loop
     # A new driver (holding nothing), and open loop switched on live, as `ros2 param set`.
     cell.procs["driver"].stop()
     cell.run("driver")
-    # The new driver's /execute subscription discovered before the next plan goes out (a
-    # plan published before the executive matches it is lost: the goal then waits 120 s).
-    execute = cell.topic(interfaces.EXECUTE_TOPIC)
-    cell.ros.wait_for(
-        lambda: cell.node.count_subscribers(execute) >= 1, 30, "the new driver's /execute"
-    )
+    # The goal goes out at once: a plan published before the executive has matched the new
+    # driver's /execute is lost, and the executive sends it again until a status names it.
     _set_parameter(cell, "probe_executive", "open_loop", True)
     statuses.clear()
     status, result = cell.reorient(cell.goal())

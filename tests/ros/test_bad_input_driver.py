@@ -434,3 +434,28 @@ def test_plan_id_is_read_from_serialized_bytes(ros_import, stages):
             assert plan_id_from_serialized(serialize_message(msg)) == expected
     assert plan_id_from_serialized(b"") == ""
     assert plan_id_from_serialized(b"\x00\x01\x00\x00" + b"\xff" * 20) == ""
+
+
+def test_a_plan_sent_again_runs_once_and_a_refused_one_is_refused_again(cell, stages, home):
+    # The executive sends a plan again until a status names it (a plan published before
+    # the publisher matched a just-started driver is lost): /execute is idempotent by id.
+    msg = _good_msg(stages, "once")
+    cell.execute.publish(msg)
+    cell.execute.publish(msg)  # while it is checked
+    cell.wait_state("once", EXECUTING)
+    cell.execute.publish(msg)  # while it runs
+    cell.wait_state("once", SUCCEEDED, 10.0)
+    cell.execute.publish(msg)  # after it ran
+    cell.spin_ticks(20)
+    assert not cell.status_of("once", REJECTED), [s.message for s in cell.statuses]
+    assert len(cell.status_of("once", SUCCEEDED)) == 1
+    running = [s.step_index for s in cell.statuses if s.state == EXECUTING]
+    assert running == sorted(running), "the plan started over"
+    # a refused plan is not taken: its repeat is refused again, with the reason
+    bad = _good_msg(stages, "refused")
+    _nan_angle(bad, stages)
+    for _ in range(2):
+        before = len(cell.status_of("refused", REJECTED))
+        cell.execute.publish(bad)
+        cell.wait_for(lambda n=before: len(cell.status_of("refused", REJECTED)) > n, 10.0)
+    assert all("angle is not finite" in s.message for s in cell.status_of("refused", REJECTED))

@@ -538,3 +538,17 @@ def test_core_modules_import_no_ros():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert json.loads(out.stdout) == []
+
+
+def test_plan_deliveries_drop_repeats_forget_refusals_and_the_oldest():
+    from probe_driver.status import PlanDeliveries
+
+    seen = PlanDeliveries(capacity=2)
+    assert seen.take("a") and not seen.take("a")  # a repeat
+    assert seen.take("") and seen.take("")  # no id: never a repeat (refused for its id)
+    seen.release("a")  # refused: its repeat is checked again
+    assert seen.take("a")
+    assert seen.take("b") and seen.take("c")  # "a" is the oldest: forgotten
+    assert seen.take("a") and not seen.take("c")
+    with pytest.raises(ValueError, match="capacity must be >= 1"):
+        PlanDeliveries(0)

@@ -156,7 +156,9 @@ def test_a_plan_being_checked_waits_on_the_heartbeat_then_times_out(cam_driver_p
     exe.on_plan(plan)
     idle = Status(int(ExecutionState.IDLE), "", -1, 0, 0, 0, "started: idle", 1)
     for t in range(1, 20):  # the driver's idle heartbeat while it checks the plan
-        assert exe.on_time(float(t)) == []
+        # only the plan sent again, every resend_period (2 s): drivers drop repeats
+        expected = [Execute(plan.plan_id, t // 2)] if t % 2 == 0 else []
+        assert exe.on_time(float(t)) == expected
         exe.on_status(idle)
     (finish,) = exe.on_time(20.5)
     assert finish.result.reason.startswith(f"the driver did not start plan {plan.plan_id!r}")
@@ -167,6 +169,31 @@ def test_a_plan_being_checked_waits_on_the_heartbeat_then_times_out(cam_driver_p
     exe.on_plan(plan)
     (finish,) = exe.on_time(3.5)
     assert "on /execution_status for 3.5 s" in finish.result.reason
+
+
+def test_a_plan_not_heard_of_is_sent_again_until_a_status_names_it(cam_driver_plan):
+    plan = cam_driver_plan
+    exe = Executive(GOAL, ExecutiveSettings(resend_period=0.5))
+    exe.on_time(10.0)
+    exe.start()
+    assert exe.on_plan(plan) == [Execute(plan.plan_id)]
+    assert exe.on_time(10.4) == []
+    assert exe.on_time(10.5) == [Execute(plan.plan_id, 1)]  # lost to discovery, perhaps
+    exe.on_status(Status(int(ExecutionState.IDLE), "", -1, 0, 0, 0, "idle", 1))
+    assert exe.on_time(10.9) == []  # a heartbeat of any plan is not news of this one
+    assert exe.on_time(11.0) == [Execute(plan.plan_id, 2)]
+    exe.on_status(Status(EXECUTING, plan.plan_id, -1, 7, 0.0, 0.0, "approaching", 2))
+    assert exe.phase.value == "executing"
+    assert exe.on_time(20.0) == []  # started: never sent again
+    # a refusal of the repeat ends the goal as the first refusal would
+    exe = Executive(GOAL, ExecutiveSettings(resend_period=0.5))
+    exe.on_time(0.0)
+    exe.start()
+    exe.on_plan(plan)
+    assert exe.on_time(0.6) == [Execute(plan.plan_id, 1)]
+    (finish,) = exe.on_status(Status(REJECTED, plan.plan_id, -1, 0, 0, 0, "rejected: x", 3))
+    assert finish.result.reason == "the driver rejected the plan: rejected: x"
+    assert exe.on_time(5.0) == []
 
 
 def test_an_unanswered_plan_request_times_out():
@@ -205,6 +232,8 @@ def test_settings_are_checked():
         ExecutiveSettings(tolerance=0.0)
     with pytest.raises(ValueError, match="measurement_timeout must be > 0 s"):
         ExecutiveSettings(measurement_timeout=0.0)
+    with pytest.raises(ValueError, match="resend_period must be > 0 s"):
+        ExecutiveSettings(resend_period=-1.0)
     with pytest.raises(ValueError, match="open_loop must be true or false"):
         ExecutiveSettings(open_loop=1)
     with pytest.raises(ValueError, match="goal_orientation is the zero quaternion"):

@@ -42,6 +42,7 @@ from probe_driver.conversions import (
 )
 from probe_driver.errors import DriverConfigError, PlanRejectedError
 from probe_driver.stages import check_stages
+from probe_driver.status import PlanDeliveries
 
 QOS_DEPTH = 10
 
@@ -103,6 +104,7 @@ class TrajectoryBridgeNode(Node):
             lead_time=float(p["lead_time"]),
         )
         self._frame = p["frame_id"]
+        self._deliveries = PlanDeliveries()  # /execute is idempotent by plan id
         self._command_pub = self.create_publisher(
             JointTrajectory, f"{p['controller']}/joint_trajectory", QOS_DEPTH
         )
@@ -141,6 +143,10 @@ class TrajectoryBridgeNode(Node):
         self._command_pub.publish(msg)
 
     def _on_execute(self, msg: ManipulationPlan) -> None:
+        if not self._deliveries.take(msg.plan_id):
+            # The executive sends a plan again until a status names it (PlanDeliveries).
+            self.get_logger().debug(f"plan {msg.plan_id!r} received again: dropped (a repeat)")
+            return
         stamp, now = self._now()
         try:
             plan = driver_plan_from_msg(msg)
@@ -155,6 +161,7 @@ class TrajectoryBridgeNode(Node):
                     f"{command.points.duration:.3f} s"
                 )
         if status.state == ExecutionStatus.STATE_REJECTED:
+            self._deliveries.release(msg.plan_id)  # a repeat is refused again
             self.get_logger().warning(status.message)
         self._publish(status, stamp)
 

@@ -10,13 +10,14 @@ read a step). The message conversion is
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 from probe_common.execution import ExecutionPhase, ExecutionState
 from probe_driver.plan_records import DriverPlan
 from probe_driver.trajectory import Trajectory
 
-__all__ = ["DriverStatus", "rejected_status", "running_status", "step_label"]
+__all__ = ["DriverStatus", "PlanDeliveries", "rejected_status", "running_status", "step_label"]
 
 
 @dataclass(frozen=True)
@@ -76,3 +77,45 @@ def rejected_status(plan_id: str, step_count: int, reason: str) -> DriverStatus:
         step_count=step_count,
         message=f"plan {plan_id!r} rejected: {reason}",
     )
+
+
+class PlanDeliveries:
+    """The plan ids an executor of plans has taken: ``/execute`` is idempotent by plan id.
+
+    The executive publishes a plan again until a status names it (a message sent before
+    the publisher matched a just-started driver is lost, and DDS does not say so). A
+    repeat of a plan that is being checked, runs, or ran must not start it twice nor be
+    refused ("plan X is being checked" would end the goal that sent it), so an executor
+    :meth:`take` s every plan it receives and drops a repeat. A plan that was refused is
+    :meth:`release` d: its repeat is refused again, with the reason, for a sender that
+    missed the first refusal. Plan ids are unique per plan (the planner's UUIDs).
+
+    Parameters
+    ----------
+    capacity : int
+        Ids remembered (the oldest is forgotten first): far more than the plans of one goal.
+    """
+
+    def __init__(self, capacity: int = 64) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity!r}")
+        self._ids: OrderedDict[str, None] = OrderedDict()
+        self._capacity = capacity
+
+    def take(self, plan_id: str) -> bool:
+        """True for a plan id not taken before (now taken); False for a repeat.
+
+        An empty id (a hand-written message) is never a repeat.
+        """
+        if not plan_id:
+            return True
+        if plan_id in self._ids:
+            return False
+        self._ids[plan_id] = None
+        while len(self._ids) > self._capacity:
+            self._ids.popitem(last=False)
+        return True
+
+    def release(self, plan_id: str) -> None:
+        """Forget ``plan_id`` (it was refused: a repeat is checked, and refused, again)."""
+        self._ids.pop(plan_id, None)

@@ -98,6 +98,7 @@ from probe_driver.errors import DriverConfigError
 from probe_driver.joint_trajectory import JointPoints, JointPointsFollower
 from probe_driver.segments import sample_from
 from probe_driver.stages import home_tips_world
+from probe_driver.status import PlanDeliveries
 from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
 from probe_driver_sim.conversions import disturbance_msg_from_event
 from probe_driver_sim.disturbances import Disturbances
@@ -343,6 +344,7 @@ class DriverSimNode(LifecycleNode):
                 "a plan may delay control ticks"
             )
         self._checker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="plan-check")
+        self._deliveries = PlanDeliveries()  # /execute is idempotent by plan id
         self._checking: tuple[str, Future] | None = None  # (plan id, future)
         self._check_lock = threading.Lock()
         # Raw: a plan's size is checked before rclpy spends seconds deserialising a huge one.
@@ -513,24 +515,29 @@ class DriverSimNode(LifecycleNode):
 
     def _reject_now(self, plan_id: str, step_count: int, reason: str) -> None:
         stamp, _ = self._now()
+        with self._check_lock:
+            self._deliveries.release(plan_id)  # refused: a repeat is refused again
         status = self.driver.refuse(plan_id, step_count, reason)
         self.get_logger().warning(status.message)
         self._publish_status(status, stamp)
 
     def _on_execute(self, data: bytes) -> None:
         # Cheap checks only: this runs on the executor thread the control timer shares.
+        plan_id = plan_id_from_serialized(data)
+        with self._check_lock:
+            fresh = self._deliveries.take(plan_id)
+        if not fresh:
+            # The executive sends a plan again until a status names it (PlanDeliveries).
+            self.get_logger().debug(f"plan {plan_id!r} received again: dropped (a repeat)")
+            return
         if not self._active:
             self._reject_now(
-                plan_id_from_serialized(data),
-                0,
-                "the driver is inactive (lifecycle): activate it to accept plans",
+                plan_id, 0, "the driver is inactive (lifecycle): activate it to accept plans"
             )
             return
         if len(data) > MAX_PLAN_BYTES:
             self._reject_now(
-                plan_id_from_serialized(data),
-                0,
-                f"plan message is {len(data)} bytes, more than {MAX_PLAN_BYTES}",
+                plan_id, 0, f"plan message is {len(data)} bytes, more than {MAX_PLAN_BYTES}"
             )
             return
         with self._check_lock:
@@ -538,16 +545,12 @@ class DriverSimNode(LifecycleNode):
             if busy is None and not self.driver.executing:
                 state = self.driver.state
                 future = self._checker.submit(self._check, data, state)
-                self._checking = (plan_id_from_serialized(data), future)
+                self._checking = (plan_id, future)
                 return
         if busy is not None:
-            self._reject_now(plan_id_from_serialized(data), 0, f"plan {busy!r} is being checked")
+            self._reject_now(plan_id, 0, f"plan {busy!r} is being checked")
         else:  # executing: the running plan goes on, untouched
-            self._reject_now(
-                plan_id_from_serialized(data),
-                0,
-                f"plan {self.driver.status.plan_id!r} is executing",
-            )
+            self._reject_now(plan_id, 0, f"plan {self.driver.status.plan_id!r} is executing")
 
     def _check(self, data: bytes, state) -> tuple[PreparedPlan | None, str, int, str]:
         """Checker thread: read and validate a plan (child process); no driver state changes.
@@ -577,6 +580,8 @@ class DriverSimNode(LifecycleNode):
         else:
             status = self.driver.start(prepared, seconds)
         if status.state == ExecutionState.REJECTED:
+            with self._check_lock:
+                self._deliveries.release(plan_id)
             self.get_logger().warning(status.message)
         else:
             self.get_logger().info(f"executing plan {plan_id!r} ({n_steps} steps)")

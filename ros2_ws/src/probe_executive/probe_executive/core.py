@@ -94,6 +94,11 @@ class ExecutiveSettings:
     status_timeout : float
         While a plan is sent, runs or stops, no status of it for this long is a missing
         driver [s]: the goal ends and nothing is known to be held.
+    resend_period : float
+        A plan sent and not yet heard of (no status names it) is sent again this often
+        [s]. A message on a topic is lost when the publisher has not matched the
+        subscriber yet (a driver just restarted); drivers ignore a plan id they already
+        have (:class:`probe_driver.status.PlanDeliveries`), so a repeat is harmless.
     open_loop : bool
         False (the default): a missing camera stops the plan and ends the goal, FAILED.
         True: the plan runs to its end open loop, and the goal succeeds unverified
@@ -110,6 +115,7 @@ class ExecutiveSettings:
     plan_timeout: float = 120.0
     measurement_timeout: float = 5.0
     status_timeout: float = 10.0
+    resend_period: float = 2.0
     open_loop: bool = False
     measurement_topic: str = "/object_pose_measured"
     status_topic: str = "/execution_status"
@@ -117,7 +123,7 @@ class ExecutiveSettings:
     def __post_init__(self) -> None:
         if not (math.isfinite(self.tolerance) and self.tolerance > 0):
             raise ValueError(f"tolerance must be > 0 rad, got {self.tolerance!r}")
-        for name in ("plan_timeout", "measurement_timeout", "status_timeout"):
+        for name in ("plan_timeout", "measurement_timeout", "status_timeout", "resend_period"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be > 0 s, got {value!r}")
@@ -196,9 +202,10 @@ class RequestPlan(NamedTuple):
 
 
 class Execute(NamedTuple):
-    """Send the plan last received on ``/execute``."""
+    """Send the plan last received on ``/execute`` (``repeat``: again, it was not heard of)."""
 
     plan_id: str
+    repeat: int = 0
 
 
 class Cancel(NamedTuple):
@@ -376,6 +383,7 @@ class Executive:
         self._since: float | None = None  # when the current phase began [s]
         self._last_status_s = -math.inf  # of the running plan
         self._last_any_status_s = -math.inf  # of any plan (the driver's heartbeat)
+        self._sent: tuple[float | None, int] = (None, 0)  # last time the plan was sent, repeats
         self._last_measurement_s = -math.inf
         self._measuring_since: float | None = None  # the plan's first step began
         self._abort_reason = ""  # a stop that ends the goal FAILED with this reason
@@ -426,6 +434,7 @@ class Executive:
         self._measuring_since = None
         self.touched = True
         self._feedback(-1, len(plan.steps), 0.0, f"executing plan {plan.plan_id!r}")
+        self._sent = (self._now, 0)
         return [Execute(plan.plan_id)]
 
     def on_status(self, status: Status) -> list:
@@ -566,8 +575,9 @@ class Executive:
         held); no
         measurement for ``measurement_timeout`` once the plan's first step began or while
         its end is measured (the camera is gone: the plan is stopped and the goal fails,
-        or with ``open_loop`` it runs on and succeeds unverified). Call it before every
-        input too, so that the inputs are timed.
+        or with ``open_loop`` it runs on and succeeds unverified). A plan sent and not yet
+        started is sent again every ``resend_period`` (:class:`Execute` with ``repeat``).
+        Call it before every input too, so that the inputs are timed.
         """
         self._now = now_s
         if self._since is None:
@@ -597,6 +607,14 @@ class Executive:
                     f"{silent:.1f} s: the driver is not running or lost the plan (nothing is "
                     "known to be held)",
                 )
+        if self.phase == Phase.STARTING:
+            # Not heard of yet: the plan may have been lost to discovery (sent before the
+            # publisher matched a just-started driver). Send it again; drivers drop repeats.
+            last, repeats = self._sent
+            if last is None or now_s - last >= s.resend_period:
+                self._sent = (now_s, repeats + 1)
+                return [Execute(self._run.plan.plan_id, repeats + 1)]
+            return []
         if self._open_loop_reason or self.phase not in (Phase.EXECUTING, Phase.SETTLING):
             return []
         if self.phase == Phase.EXECUTING and self._measuring_since is None:

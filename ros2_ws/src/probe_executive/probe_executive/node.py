@@ -20,11 +20,11 @@ subscriptions and the ``/plan`` answers drive the core on the same executor.
 Parameters (:data:`PARAMETERS`, all applied live: the timeouts and ``open_loop`` at once,
 the others from the next goal on; docs/executive.md): ``tolerance_rad``, ``max_replans``,
 ``confirm``, ``settle``, ``plan_timeout_s``, ``measurement_timeout_s``,
-``status_timeout_s``, ``open_loop``. Timeouts run on a monotonic clock (wall time, so that
-they fire even when a stopped driver stops the sim clock). ``ros2 action send_goal /reorient
-probe_msgs/action/Reorient "{object_name: cam, goal_orientation: {...}, tolerance: 0.0175}"
---feedback`` works on a ROS install; here ``probe-cell --closed-loop`` and the tests send
-goals with rclpy's ActionClient.
+``status_timeout_s``, ``resend_period_s``, ``open_loop``. Timeouts run on a monotonic clock
+(wall time, so that they fire even when a stopped driver stops the sim clock).
+``ros2 action send_goal /reorient probe_msgs/action/Reorient "{object_name: cam,
+goal_orientation: {...}, tolerance: 0.0175}" --feedback`` works on a ROS install; here
+``probe-cell --closed-loop`` and the tests send goals with rclpy's ActionClient.
 """
 
 from __future__ import annotations
@@ -148,6 +148,15 @@ PARAMETERS: dict[str, tuple[ParameterSpec, str]] = {
                 live=True,
             ),
             "status_timeout",
+        ),
+        (
+            ParameterSpec(
+                "resend_period_s",
+                _DEFAULTS.resend_period,
+                "a plan no status names yet is sent again this often (drivers drop repeats) [s]",
+                live=True,
+            ),
+            "resend_period",
         ),
         (
             ParameterSpec(
@@ -318,8 +327,16 @@ class ExecutiveNode(Node):
                     self._event("replan", index=cmd.replan, reason=self._exe.replans[-1].reason)
                 self._try_plan()
             elif isinstance(cmd, Execute):
-                self.get_logger().info(f"executing plan {cmd.plan_id!r}")
-                self._execute_pub.publish(self._plan_msgs.pop(cmd.plan_id))
+                if cmd.repeat:
+                    self.get_logger().info(
+                        f"plan {cmd.plan_id!r}: no status names it yet, sent again "
+                        f"({cmd.repeat}; {self._execute_pub.get_subscription_count()} "
+                        f"subscriber(s) on {self._execute_pub.topic_name})"
+                    )
+                else:
+                    self.get_logger().info(f"executing plan {cmd.plan_id!r}")
+                # Kept (one plan: the last /plan answer) for repeats.
+                self._execute_pub.publish(self._plan_msgs[cmd.plan_id])
             elif isinstance(cmd, Cancel):
                 self._cancel_pub.publish(Empty())
             elif isinstance(cmd, Finish) and self._done is not None:
