@@ -38,6 +38,7 @@ def _nodes():
                 "plan_timeout_s",
                 "measurement_timeout_s",
                 "status_timeout_s",
+                "resend_period_s",
                 "open_loop",
             },
         ),
@@ -193,3 +194,37 @@ def test_the_driver_applies_its_idle_status_rate_live(ros_context):
     assert not refused.successful and "read at start-up only" in refused.reason
     refused = cli.set("control_rate", 5.0)
     assert not refused.successful and "read-only" in refused.reason
+
+
+@pytest.mark.parametrize("name", [*_nodes(), "bridge"])
+def test_a_destroyed_node_is_freed_with_its_participant(name):
+    # A node kept alive after destroy_node and shutdown keeps its context, and with it a DDS
+    # participant: enough of those in one process (tests, probe-cell) and a participant
+    # created later gets an id outside the localhost discovery range and nobody discovers
+    # it (the driver's gc.freeze() at configure did that to every driver of a process).
+    import gc
+    import importlib
+    import weakref
+
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    rclpy = require_module("rclpy")
+    path = (
+        "probe_driver.bridge_node:TrajectoryBridgeNode" if name == "bridge" else _nodes()[name][0]
+    )
+    module, cls = path.split(":")
+    context = Context()
+    rclpy.init(context=context)
+    executor = SingleThreadedExecutor(context=context)
+    node = getattr(importlib.import_module(module), cls)(context=context, namespace="/freed")
+    executor.add_node(node)
+    executor.spin_once(timeout_sec=0.05)
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown(context=context)
+    alive = weakref.ref(node), weakref.ref(context)
+    del node, executor, context
+    gc.collect()
+    assert alive[0]() is None, f"the {name} node outlives destroy_node and shutdown"
+    assert alive[1]() is None, "its context (the DDS participant) outlives the node"

@@ -371,10 +371,6 @@ class DriverSimNode(LifecycleNode):
         self._following_um = 0.0
         self._margin_um = limit_margin_um(tips, stages)
         self._diagnostics = DiagnosticsPublisher(self, self._health)
-        # Everything loaded so far (rclpy, numpy, scipy...) lives as long as the process: out
-        # of the collector's sight, a full collection (triggered by the many records a
-        # checked plan brings back) no longer walks it while holding the GIL.
-        gc.freeze()
         self.get_logger().info(
             f"ready: {len(stages)} stages ({self.settings.probes_config or 'default layout'}), "
             f"{self.settings.control_rate:g} Hz, time scale {self.settings.time_scale:g}, "
@@ -719,9 +715,22 @@ def main(args=None) -> int:
         "for lifecycle transitions",
     )
     opts = parser.parse_args(own)
+
+    def make_node() -> DriverSimNode:
+        node = DriverSimNode(autostart=opts.autostart)
+        # This process holds one driver for its life, and everything loaded so far (rclpy,
+        # numpy, scipy...) lives as long: out of the collector's sight, a full collection
+        # (triggered by the many records a checked plan brings back) no longer walks it
+        # while holding the GIL. Only here: frozen objects are never collected, so freezing
+        # in the node itself made every driver of a process immortal (tests, probe-cell), its
+        # DDS participant too; with enough of those leaked, a participant created later got
+        # an id outside the localhost discovery range and nobody discovered it.
+        gc.freeze()
+        return node
+
     return spin_node(
         "probe-driver-sim",
-        lambda: DriverSimNode(autostart=opts.autostart),
+        make_node,
         [argv[0] if argv else "probe-driver-sim", *ros_args],
         config_errors=DriverConfigError,
     )
