@@ -30,6 +30,10 @@ class ReviewPageCheck:
         Screenshot of the whole page.
     played : bool
         Pressing play moved the time slider within a few seconds.
+    health_runs : list of (int, str)
+        The timeline's health row: (level, hover text) per run.
+    health_info : str
+        The info panel's health line at the start of the run.
     """
 
     errors: list[str]
@@ -39,6 +43,8 @@ class ReviewPageCheck:
     label_boxes: list[tuple[float, float, float, float]]
     page_png: bytes
     played: bool
+    health_runs: list[tuple[int, str]]
+    health_info: str
 
 
 def check_review_page(page: Path) -> ReviewPageCheck:
@@ -70,6 +76,11 @@ def check_review_page(page: Path) -> ReviewPageCheck:
             "[...document.querySelectorAll('#timeline .step-label')].map((t) => {"
             " const r = t.getBoundingClientRect(); return [r.left, r.top, r.right, r.bottom]; })"
         )
+        health = browser.evaluate(
+            "[...document.querySelectorAll('#timeline .health-run')].map((r) =>"
+            " [Number(r.dataset.level), r.querySelector('title').textContent])"
+        )
+        health_info = browser.evaluate("document.getElementById('info-health').textContent")
         page_png = browser.full_page_screenshot()
         renders = browser.evaluate("window.reviewState.renders")
         browser.evaluate("window.reviewSeek(1)")
@@ -84,7 +95,15 @@ def check_review_page(page: Path) -> ReviewPageCheck:
         errors = [f"{e.source}: {e.text}" for e in browser.console if e.level == "error"]
         requests = list(browser.requests)
     return ReviewPageCheck(
-        errors, requests, canvas, after, [tuple(b) for b in labels], page_png, played
+        errors,
+        requests,
+        canvas,
+        after,
+        [tuple(b) for b in labels],
+        page_png,
+        played,
+        [(int(level), text) for level, text in health],
+        health_info,
     )
 
 

@@ -50,7 +50,10 @@ TYPES = {
     "/object_pose": "geometry_msgs/msg/PoseStamped",
     "/execution_status": "probe_msgs/msg/ExecutionStatus",
     "/execute": "probe_msgs/msg/ManipulationPlan",
+    "/diagnostics": "diagnostic_msgs/msg/DiagnosticArray",
 }
+#: The driver's control loop: WARN from 2 s to 3 s of the synthetic run, OK around it.
+JITTER_WARN = "control loop: jitter 3.1 ms (WARN above 2 ms)"
 T0_NS = 1_700_000_000 * 10**9
 RATE_HZ = 40.0
 
@@ -189,6 +192,28 @@ def _synthetic_recording(
             writer.write(
                 "/object_pose", enc["/object_pose"]({"header": _stamp(ti), "pose": pose}), log
             )
+            if i % round(RATE_HZ / 2) == 0:  # health at 2 Hz, two components
+                warn = 2.0 <= ti < 3.0
+                status = [
+                    {
+                        "level": 1 if warn else 0,
+                        "name": "probe_driver_sim: control loop",
+                        "message": JITTER_WARN if warn else "100 Hz",
+                        "hardware_id": "sim",
+                        "values": [],
+                    },
+                    {
+                        "level": 0,
+                        "name": "probe_planner: planner",
+                        "message": "1 graph",
+                        "values": [],
+                    },
+                ]
+                writer.write(
+                    "/diagnostics",
+                    enc["/diagnostics"]({"header": _stamp(ti), "status": status}),
+                    log,
+                )
             step = 0 if ti < 2.0 else (1 if ti < 3.0 else 2)
             state = 1 if ti < 5.0 else 2
             writer.write(
@@ -230,6 +255,7 @@ def test_load_recording_arrays_match_what_was_written(recording):
     assert rec.run["object"] == "cube"
     assert rec.topic_counts == {
         "/execute": 1,
+        "/diagnostics": len(range(0, n, round(RATE_HZ / 2))),
         "/tip_poses": n,
         "/object_pose": n,
         "/execution_status": n,
@@ -335,6 +361,22 @@ def test_review_writes_three_files(recording, review):
 def _page_payload(page: str) -> dict:
     text = re.search(r'<script type="application/json" id="review-data">(.*?)</script>', page)
     return json.loads(text.group(1))
+
+
+def test_the_health_strip_says_who_is_at_the_worst_level_and_why(recording, review):
+    rec = load_recording(io.BytesIO(recording[0]))
+    assert rec.health_time_s.size == len(rec.health_detail) > 0
+    health = _page_payload(review.index_html.read_text(encoding="utf-8"))["health"]
+    # runs of one level and one detail: OK, the WARN while the loop jitters, OK again
+    assert health["level"] == [0, 1, 0], health
+    assert health["detail"] == [
+        "OK: 2 components",
+        f"WARN: probe_driver_sim: control loop: {JITTER_WARN}",
+        "OK: 2 components",
+    ]
+    assert health["t"][1] == pytest.approx(2.0, abs=1e-6)
+    assert health["t"][2] == pytest.approx(3.0, abs=1e-6)
+    assert health["x"] == sorted(health["x"]) and 0.0 <= health["x"][0] <= health["x"][-1] <= 1.0
 
 
 def test_page_data_frames_are_the_recorded_samples(recording, review):
@@ -508,6 +550,10 @@ def test_review_page_in_a_headless_browser(review):
     assert len(check.label_boxes) >= 3
     assert boxes_overlap(check.label_boxes) == []
     assert check.played
+    # the health row: one run per level and detail, each saying who and why on hover
+    assert [level for level, _ in check.health_runs] == [0, 1, 0]
+    assert check.health_runs[1][1] == f"2.00 s: WARN: probe_driver_sim: control loop: {JITTER_WARN}"
+    assert check.health_info == "health: OK: 2 components"  # the slider's time: the start
 
 
 def test_review_draws_the_mesh_when_the_plan_names_one(tmp_path):

@@ -39,6 +39,7 @@ from probe_common.units import UM_PER_M
 from probe_planner.core.plan import GaitStep, Plan, RotateStep, Step, plan_from_dict
 
 __all__ = [
+    "HEALTH_LEVEL_NAMES",
     "ROLE_COLOURS",
     "ROLE_NAMES",
     "RunRecording",
@@ -107,6 +108,9 @@ class RunRecording:
     health_level : ndarray of int, shape (H,)
         The cell's health from then on: the worst level (0 OK, 1 WARN, 2 ERROR, 3 STALE)
         of the latest status of every component reported so far (:func:`health_strip`).
+    health_detail : tuple of str, length H
+        Who is at that level and why, for people (:func:`health_strip`): ``"OK: 5
+        components"`` or ``"WARN: probe_driver_sim: control loop: jitter 3.1 ms"``.
     """
 
     t0_ns: int
@@ -125,6 +129,7 @@ class RunRecording:
     plan_document: dict | None = None
     health_time_s: np.ndarray = field(default_factory=lambda: np.zeros(0))
     health_level: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    health_detail: tuple[str, ...] = ()
 
     @property
     def end_s(self) -> float:
@@ -200,7 +205,7 @@ def load_recording(
     st_t: list[int] = []
     st: list[tuple[int, int, float]] = []
     plan_texts: list[str] = []
-    health: list[tuple[int, str, int]] = []
+    health: list[tuple[int, str, int, str]] = []
     counts: dict[str, int] = {}
     for record, msg in iter_decoded_messages(source):
         counts[record.topic] = counts.get(record.topic, 0) + 1
@@ -220,7 +225,7 @@ def load_recording(
             plan_texts.append(getattr(msg, "plan_json", ""))
         elif record.topic == health_topic:
             stamp = stamp_ns_or(msg, record.log_time_ns)
-            health += [(stamp, s.name, int(s.level)) for s in msg.status]
+            health += [(stamp, s.name, _level(s.level), s.message) for s in msg.status]
     if not tips and not obj:
         raise RecordingError(
             f"the recording has no {tip_topic} (PoseArray) nor {object_topic} (PoseStamped) "
@@ -249,7 +254,7 @@ def load_recording(
     obj_arr[unset, 3:] = [0.0, 0.0, 0.0, 1.0]
     st_arr = np.asarray(st, dtype=float).reshape(-1, 3)[st_order]
     health.sort(key=lambda h: h[0])
-    health_t, health_level = health_strip(health)
+    health_t, health_level, health_detail = health_strip(health, detail=True)
     return RunRecording(
         t0_ns=int(t0),
         tip_time_s=rel(tips_t)[tip_order],
@@ -267,16 +272,28 @@ def load_recording(
         plan_document=plan,
         health_time_s=rel(health_t),
         health_level=health_level,
+        health_detail=tuple(health_detail),
     )
 
 
-def health_strip(reports) -> tuple[list[int], np.ndarray]:
+#: ``diagnostic_msgs/DiagnosticStatus`` level names (OK, WARN, ERROR, STALE).
+HEALTH_LEVEL_NAMES = ("OK", "WARN", "ERROR", "STALE")
+
+
+def _level(value) -> int:
+    """A DiagnosticStatus level (a byte: ``b'\\x01'`` from some readers) as an int."""
+    return value[0] if isinstance(value, bytes | bytearray) else int(value)
+
+
+def health_strip(reports, *, detail: bool = False):
     """The cell's health over time from ``/diagnostics`` statuses.
 
     Parameters
     ----------
-    reports : sequence of (int, str, int)
-        (stamp [ns], status name, level) in stamp order.
+    reports : sequence of (int, str, int) or (int, str, int, str)
+        (stamp [ns], status name, level[, message]) in stamp order.
+    detail : bool
+        Also say, at each time, which components are at the worst level and why.
 
     Returns
     -------
@@ -285,18 +302,32 @@ def health_strip(reports) -> tuple[list[int], np.ndarray]:
     levels : ndarray of int, shape (len(times),)
         From each time on: the worst level of the latest status of every component seen
         so far (a component keeps its last level until it reports again).
+    details : list of str, len(times)
+        With ``detail``: ``"OK: 5 components"``, or the level and every component at it
+        with its message (``"WARN: probe_driver_sim: control loop: jitter 3.1 ms"``).
     """
-    latest: dict[str, int] = {}
+    latest: dict[str, tuple[int, str]] = {}
     times: list[int] = []
     levels: list[int] = []
-    for stamp, name, level in reports:
-        latest[name] = level
-        worst = max(latest.values())
+    details: list[str] = []
+    for stamp, name, level, *message in reports:
+        latest[name] = (level, message[0] if message else "")
+        worst = max(v for v, _ in latest.values())
         if times and times[-1] == stamp:
             levels[-1] = worst
         else:
             times.append(stamp)
             levels.append(worst)
+            details.append("")
+        if detail:
+            label = HEALTH_LEVEL_NAMES[min(worst, len(HEALTH_LEVEL_NAMES) - 1)]
+            if worst == 0:
+                details[-1] = f"{label}: {len(latest)} component{'s' * (len(latest) != 1)}"
+            else:
+                who = [f"{n}: {m}" if m else n for n, (v, m) in latest.items() if v == worst]
+                details[-1] = f"{label}: " + "; ".join(who)
+    if detail:
+        return times, np.asarray(levels, dtype=np.int64), details
     return times, np.asarray(levels, dtype=np.int64)
 
 

@@ -120,7 +120,7 @@ def view_payload(
     -------
     dict
         Keys ``object``, ``contacts``, ``probes``, ``goal``, ``mu``, ``roles``, ``frames``,
-        ``steps``, ``warp``, ``series``, ``summary`` (see docs/recording.md, "Review").
+        ``steps``, ``warp``, ``series``, ``health``, ``summary`` (see docs/recording.md, "Review").
         ``frames`` is column-wise: ``t`` [s], ``x`` (timeline axis 0..1), ``tips``
         (F, 4, 3) [µm], ``position`` (F, 3) [µm] or None, ``quat`` (F, 4) or None,
         ``state``, ``step`` (0-based, -1: none), ``progress``, ``roles`` (F, 4)
@@ -309,5 +309,27 @@ def view_payload(
         "steps": steps,
         "warp": {"t": _round(warp.knots_s, 4), "x": _round(warp.knots_x, 5)},
         "series": series,
+        "health": _health_runs(rec, warp),
         "end_s": round(end_s, 4),
+    }
+
+
+def _health_runs(rec: RunRecording, warp: TimeWarp) -> dict[str, list]:
+    """The health strip as runs of one level and one detail: ``t`` [s] and ``x`` (the
+    timeline's axis) where each begins, ``level`` (0 OK .. 3 STALE) and ``detail`` (who
+    and why, :func:`probe_cell.review.data.health_strip`). Empty lists without
+    ``/diagnostics`` in the recording."""
+    n = rec.health_time_s.size
+    detail = rec.health_detail if len(rec.health_detail) == n else ("",) * n
+    keep = [
+        i
+        for i in range(n)
+        if i == 0 or (rec.health_level[i], detail[i]) != (rec.health_level[i - 1], detail[i - 1])
+    ]
+    t = rec.health_time_s[keep]
+    return {
+        "t": _round(t, 4),
+        "x": _round(warp.to_axis(t), 5) if len(keep) else [],
+        "level": [int(rec.health_level[i]) for i in keep],
+        "detail": [detail[i] for i in keep],
     }

@@ -13,6 +13,9 @@ const R = D.object.radius_um || 100;
 const SVG = 'http://www.w3.org/2000/svg';
 const KIND_COLOURS = { rotate: '#4c72b0', gait: '#dd8452', translate: '#55a868' };
 const ROLE = D.roles;
+// /diagnostics levels (OK, WARN, ERROR, STALE): the colours of timeline.png's strip.
+const HEALTH = D.health || { t: [], x: [], level: [], detail: [] };
+const HEALTH_COLOURS = ['#2ca02c', '#ff7f0e', '#d62728', '#7f7f7f'];
 
 const state = { frame: 0, x: 0, playing: false, dirty: true, speed: 1 };
 window.reviewState = state;
@@ -306,6 +309,7 @@ function showFrame(i) {
 const info = document.getElementById('info');
 const infoTime = el('div', { class: 'now' }, info);
 const infoStep = el('div', { class: 'step' }, info);
+const infoHealth = el('div', { class: 'health', id: 'info-health' }, info);
 const table = el('table', { class: 'probes' }, info);
 el('tr', {}, table).innerHTML = '<th>probe</th><th>role</th><th>contact</th><th>force set-point</th>';
 const infoRows = D.probes.map((p, k) => {
@@ -315,9 +319,21 @@ const infoRows = D.probes.map((p, k) => {
   return cells;
 });
 
+function healthAt(t) {
+  // The health run in force at time t [s] (index), -1 before the first report.
+  let k = -1;
+  while (k + 1 < HEALTH.t.length && HEALTH.t[k + 1] <= t) k++;
+  return k;
+}
+
 function showInfo(i) {
   infoTime.textContent = `t = ${F.t[i].toFixed(3)} s`;
   infoStep.textContent = stepText(i);
+  if (HEALTH.t.length) {
+    const k = healthAt(F.t[i]);
+    infoHealth.textContent = k < 0 ? 'health: no report yet' : `health: ${HEALTH.detail[k]}`;
+    infoHealth.style.borderLeftColor = k < 0 ? '#ccc' : HEALTH_COLOURS[Math.min(HEALTH.level[k], 3)];
+  }
   const step = F.step[i];
   const inStep = F.state[i] === 1 && step >= 0 && step < D.steps.length;
   D.probes.forEach((p, k) => {
@@ -472,6 +488,19 @@ function drawTimeline() {
       el('polyline', { points: pts.join(' '), fill: 'none', stroke: colour, 'stroke-width': 1.5, 'stroke-dasharray': dash }, svg, SVG);
     }
     y += angH + 8;
+  }
+
+  // Health (/diagnostics): from each report on, the worst level of every component's
+  // latest status; hover a run for who and why. Nothing before the first report.
+  if (HEALTH.t.length) {
+    const healthH = 10;
+    rowLabel('health', y, healthH);
+    HEALTH.x.forEach((x0, k) => {
+      const x1 = k + 1 < HEALTH.x.length ? HEALTH.x[k + 1] : 1;
+      const r = el('rect', { x: X(x0), y, width: Math.max(X(x1) - X(x0), 0.5), height: healthH, fill: HEALTH_COLOURS[Math.min(HEALTH.level[k], 3)], class: 'health-run', 'data-level': HEALTH.level[k] }, svg, SVG);
+      el('title', {}, r, SVG).textContent = `${HEALTH.t[k].toFixed(2)} s: ${HEALTH.detail[k]}`;
+    });
+    y += healthH + 8;
   }
 
   // Time axis: ticks at round seconds inside the manipulation, the ends of the squeezed parts.
