@@ -233,6 +233,60 @@ def test_sphere_is_all_curved(tmp_path):
     assert np.min(np.sum(radial * contacts.normals, 1)) > math.cos(math.radians(10))
 
 
+def _inside_probe_union_cone(obj, contacts, margin: float) -> np.ndarray:
+    """Brute force over every vertex: per contact, is any vertex strictly inside the cone
+    of half-angle 90° − Δφ about its normal (where every accessible probe lies)?"""
+    vertices = np.asarray(obj.mesh.vertices)
+    d = vertices[None, :, :] - contacts.points[:, None, :]  # (n, V, 3)
+    height = np.einsum("nvk,nk->nv", d, contacts.normals)
+    return np.any(height > np.linalg.norm(d, axis=2) * math.sin(margin) + 1e-9, axis=1)
+
+
+def test_a_noisy_scan_keeps_contacts_and_no_probe_touches_it_elsewhere(tmp_path, monkeypatch):
+    # A box tessellated as a scan is (8 µm edges), with a scanner's vertex noise (σ 0.03 µm):
+    # the noise cuts every tangent plane by a few tens of nm. Within a few nm (1e-5 R, the
+    # old tolerance) no contact was left; within τ = 1e-3 R there are, and no vertex
+    # anywhere lies in the cone that holds every accessible probe (brute force).
+    import probe_planner.core.contacts as contacts_module
+
+    box = trimesh.creation.box((300.0, 200.0, 100.0))
+    vertices, faces = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, max_edge=8.0)
+    rng = np.random.default_rng(3)
+    vertices = vertices + rng.normal(0.0, 0.03, vertices.shape)
+    obj = _solid(tmp_path, trimesh.Trimesh(vertices, faces), "noisy")
+    contacts = sample_contacts(obj, 30, np.random.default_rng(5))
+    assert contacts.n >= 10
+    slack = _tangent_slack(obj, contacts)
+    assert np.all(slack <= SUPPORT_TOL_FRACTION * obj.radius)
+    assert np.mean(slack > 1e-5 * obj.radius) > 0.5  # most cut by more than the old tolerance
+    assert not _inside_probe_union_cone(obj, contacts, math.pi / 20).any()
+    wide = sample_contacts(obj, 30, np.random.default_rng(5), probe_margin=math.radians(20))
+    assert not _inside_probe_union_cone(obj, wide, math.radians(20)).any()
+    monkeypatch.setattr(contacts_module, "SUPPORT_TOL_FRACTION", 1e-5)
+    assert sample_contacts(obj, 30, np.random.default_rng(5)).n == 0
+
+
+def test_the_probe_cone_check_against_brute_force():
+    # Points on z = 0 with normal +z; vertices of a rough surface around them, heights
+    # within τ: a vertex is inside the cone of every accessible probe when its elevation
+    # above the plane, seen from the point, exceeds Δφ.
+    from probe_planner.core.contacts import _ProbeConeCheck
+
+    rng = np.random.default_rng(8)
+    tau, margin = 0.2, math.pi / 20
+    vertices = np.column_stack(
+        [rng.uniform(-5, 5, 200), rng.uniform(-5, 5, 200), rng.uniform(-tau, tau, 200)]
+    )
+    points = np.column_stack([rng.uniform(-4, 4, 300), rng.uniform(-4, 4, 300), np.zeros(300)])
+    normals = np.tile([0.0, 0.0, 1.0], (300, 1))
+    clear = _ProbeConeCheck(vertices, tau, margin).clear(points, normals)
+    d = vertices[None, :, :] - points[:, None, :]
+    elevation = np.arctan2(d[..., 2], np.linalg.norm(d[..., :2], axis=2))
+    brute = ~np.any(elevation > margin + 1e-9, axis=1)
+    np.testing.assert_array_equal(clear, brute)
+    assert 0 < clear.sum() < len(clear)  # both answers occur
+
+
 def test_concave_faces_are_never_contacts(tmp_path):
     # A block with a slot: the slot's floor and walls are cut by their tangent planes.
     block = trimesh.creation.box((200.0, 100.0, 100.0))
@@ -349,6 +403,8 @@ def test_contact_set_validates_and_is_read_only(default_contacts):
         ({"sharp_angle": 2.0}, "sharp_angle"),
         ({"flat_tolerance": 0.5}, "flat_tolerance"),
         ({"max_region_share": 1.5}, "max_region_share"),
+        ({"probe_margin": 0.0}, "probe_margin"),
+        ({"probe_margin": 2.0}, "probe_margin"),
     ],
 )
 def test_bad_arguments(objects, kwargs, match):

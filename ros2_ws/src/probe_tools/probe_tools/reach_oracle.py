@@ -74,6 +74,7 @@ class DenseOracle:
             np.random.default_rng(0),
             min_spacing=DENSE_SPACING * R,
             edge_clearance=DENSE_CLEARANCE * R,
+            probe_margin=self.params.margin,
         )
         # The planner's own contacts too: the oracle then never says "impossible" where
         # the planner's necessary condition holds.

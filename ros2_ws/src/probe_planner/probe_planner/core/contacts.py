@@ -2,8 +2,10 @@
 
 A contact point ``p`` with outward unit normal ``n`` (object frame O, µm) is admissible
 only where the tangent plane does not cut the object: every vertex ``v`` of the mesh
-satisfies ``n · (v − p) ≤ support_tol``. Such points lie on the convex hull, so a probe
-that passes the accessibility test (eq. 2) at ``p`` cannot hit the object elsewhere.
+satisfies ``n · (v − p) ≤ support_tol`` (τ = 1e-3 R, :data:`SUPPORT_TOL_FRACTION`).
+Such points lie within τ of the convex hull, and with the check near each point
+(:class:`_ProbeConeCheck`) a probe that passes the accessibility test (eq. 2) at ``p``
+cannot hit the object elsewhere.
 
 The sampler, :func:`sample_contacts`, works in four stages.
 
@@ -89,8 +91,19 @@ DEFAULT_MAX_REGION_SHARE = 0.25
 NARROW_CLEARANCE_FRACTION = 0.4
 #: ... but never less than this fraction of the edge clearance (0.01 R by default).
 MIN_CLEARANCE_FRACTION = 0.25
-#: Tangent-plane tolerance, as a fraction of the object radius.
-SUPPORT_TOL_FRACTION = 1e-5
+#: Tangent-plane tolerance τ, as a fraction of the object radius: the tangent plane at a
+#: contact may cut the object by up to τ (0.15 µm on a 150 µm scan). Why this is safe:
+#: an accessible probe's cone lies at least Δφ above the tangent plane (its axis within
+#: 90° − φ_l of n, its surface within φ of its axis), so an object point at most τ above
+#: the plane can only be inside a probe's cone within τ / tan Δφ of the contact
+#: (6.3 τ, 1 µm), and :class:`_ProbeConeCheck` checks the vertices there. 1e-5 R
+#: (a few nm) refused the faces of every scanned (noisy) surface: a scan's vertex noise
+#: (σ 0.03 µm) cuts most tangent planes by more, and the 150 µm scan kept 18 of 44
+#: contacts (44 at 1e-3 R). No closed CAD part of the corpus changes its contacts.
+SUPPORT_TOL_FRACTION = 1e-3
+#: The probes' safety margin Δφ [rad] the support tolerance is checked with by default
+#: (the paper's π/20, :attr:`PlannerParams.margin`).
+DEFAULT_PROBE_MARGIN = math.pi / 20
 #: Flatness tolerance of a flat region, as a fraction of the object radius.
 PLANE_TOL_FRACTION = 1e-3
 
@@ -225,6 +238,7 @@ def sample_contacts(
     sharp_angle: float = DEFAULT_SHARP_ANGLE,
     max_region_share: float = DEFAULT_MAX_REGION_SHARE,
     narrow_regions: bool = True,
+    probe_margin: float = DEFAULT_PROBE_MARGIN,
 ) -> ContactSet:
     """Sample contact points where the tangent plane supports the object.
 
@@ -253,6 +267,10 @@ def sample_contacts(
     narrow_regions : bool
         Regions narrower than twice ``edge_clearance`` (rims of thin plates, narrow faces)
         keep a clearance of their own (:func:`region_clearance`) instead of none at all.
+    probe_margin : float
+        The probes' safety margin Δφ [rad] (``PlannerParams.margin``): near each point,
+        no vertex may lie inside the cone that holds every accessible probe
+        (:data:`SUPPORT_TOL_FRACTION`).
 
     Returns
     -------
@@ -297,6 +315,9 @@ def sample_contacts(
     share = _positive(max_region_share, "max_region_share")
     if share > 1:
         raise InvalidRequestError(f"max_region_share must be in (0, 1], got {share!r}")
+    probe_margin = _positive(probe_margin, "probe_margin")
+    if probe_margin >= math.pi / 2:
+        raise InvalidRequestError(f"probe_margin must be < π/2, got {probe_margin!r}")
 
     mesh = obj.mesh
     regions = analyse_surface(
@@ -308,7 +329,8 @@ def sample_contacts(
         plane_tol=PLANE_TOL_FRACTION * radius,
         excluded_faces=obj.synthetic_faces,
     )
-    cand = _candidates(mesh, regions, spacing, clearance, rng, narrow_regions)
+    cones = _ProbeConeCheck(np.asarray(mesh.vertices), SUPPORT_TOL_FRACTION * radius, probe_margin)
+    cand = _candidates(mesh, regions, spacing, clearance, rng, narrow_regions, cones)
     chosen = _select(cand, regions, n_target, spacing, share)
 
     # Ids grouped by region (flat regions first), in pick order within a region.
@@ -637,8 +659,10 @@ def _candidates(
     clearance: float,
     rng: np.random.Generator,
     narrow_regions: bool = True,
+    cones: _ProbeConeCheck | None = None,
 ) -> _Candidates:
-    """Grid candidates on flat regions, random candidates on curved ones, edge-filtered."""
+    """Grid candidates on flat regions, random candidates on curved ones, edge-filtered
+    (and, with ``cones``, clear of every accessible probe's cone)."""
     tri = np.asarray(mesh.triangles)
     vertices = np.asarray(mesh.vertices)
     mesh_faces = np.asarray(mesh.faces)
@@ -677,6 +701,8 @@ def _candidates(
             n = face_normals[faces[f]]
             cell = area.sum() / k
             keep = _far_from_segments(p, regions.clearance_edges, clear_r)
+        if cones is not None and keep.any():
+            keep[keep] = cones.clear(p[keep], n[keep])
         usable[r] = cell * np.count_nonzero(keep)
         pts.append(p[keep])
         nrm.append(n[keep])
@@ -692,6 +718,54 @@ def _candidates(
         region=np.concatenate(reg),
         usable_area=usable,
     )
+
+
+class _ProbeConeCheck:
+    """Near a contact, no vertex inside the cone that holds every accessible probe.
+
+    An accessible probe's axis is within 90° − φ_l of the contact normal ``n`` and its
+    surface within φ of the axis, so every probe that may touch ``p`` lies in the cone of
+    half-angle 90° − Δφ about ``n`` with apex ``p``. Where the tangent plane cuts the
+    object by at most ``support_tol`` (τ), an object point can only be in that cone
+    within ``τ / tan Δφ`` of ``p`` (its height above the plane is at least
+    ``tan Δφ`` × its distance along the plane); vertices within twice that are tested
+    (the faces that rise there are shorter than τ / tan Δφ: their vertices lie within).
+
+    Parameters
+    ----------
+    vertices : ndarray, shape (V, 3)
+        Mesh vertices, object frame O [µm].
+    support_tol : float
+        τ [µm].
+    margin : float
+        Δφ [rad].
+    """
+
+    def __init__(self, vertices: np.ndarray, support_tol: float, margin: float) -> None:
+        self._vertices = vertices
+        self._tree = cKDTree(vertices)
+        self._radius = 2.0 * support_tol / math.tan(margin)
+        self._sin_margin = math.sin(margin)
+
+    def clear(self, points: np.ndarray, normals: np.ndarray) -> np.ndarray:
+        """Per point, no vertex within reach strictly inside the cone, shape (m,) bool.
+
+        ``points``, ``normals``: shape (m, 3), object frame [µm], unit normals.
+        """
+        near = self._tree.query_ball_point(points, self._radius)
+        counts = np.fromiter((len(v) for v in near), dtype=np.int64, count=len(near))
+        if not counts.any():
+            return np.ones(len(points), dtype=bool)
+        owner = np.repeat(np.arange(len(points)), counts)
+        index = np.fromiter((i for v in near for i in v), dtype=np.int64, count=counts.sum())
+        d = self._vertices[index] - points[owner]
+        height = np.einsum("ij,ij->i", d, normals[owner])
+        # inside: the angle to n below 90° − Δφ, i.e. n·d > |d| sin Δφ (with a hair of slack
+        # for the contact's own face, whose vertices lie in its plane)
+        inside = height > np.linalg.norm(d, axis=1) * self._sin_margin + 1e-9
+        bad = np.zeros(len(points), dtype=bool)
+        np.logical_or.at(bad, owner, inside)
+        return ~bad
 
 
 def region_clearance(regions: SurfaceRegions, r: int, clearance: float) -> float:

@@ -261,7 +261,9 @@ class Planner:
         if contacts is None:
             # The contact sampler's seed is a parameter, so the cached graph is reproducible.
             rng = np.random.default_rng(self.params.contact_seed)
-            contacts = sample_contacts(obj, self.params.n_contacts, rng)
+            contacts = sample_contacts(
+                obj, self.params.n_contacts, rng, probe_margin=self.params.margin
+            )
         self.contacts = contacts
         progress(f"{obj.name}: {contacts.n} contact points ({time.perf_counter() - t0:.2f} s)")
         require_contacts(obj, contacts)  # BAD_MESH, naming the part, below three
