@@ -27,7 +27,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.timeout(60)]
 
 TIME_SCALE = 100.0
 RATE = 100.0
-EXECUTING, SUCCEEDED, REJECTED = 1, 2, 4
+IDLE, EXECUTING, SUCCEEDED, REJECTED = 0, 1, 2, 4
 NAN, INF = math.nan, math.inf
 PLAN_ID = "bad"
 
@@ -443,6 +443,9 @@ def test_a_plan_sent_again_runs_once_and_a_refused_one_is_refused_again(cell, st
     cell.execute.publish(msg)
     cell.execute.publish(msg)  # while it is checked
     cell.wait_state("once", EXECUTING)
+    # received: named at once, before the check ends (the executive stops sending it)
+    first = next(s for s in cell.statuses if s.plan_id == "once")
+    assert (first.state, first.message) == (IDLE, "plan 'once' received: checking it")
     cell.execute.publish(msg)  # while it runs
     cell.wait_state("once", SUCCEEDED, 10.0)
     cell.execute.publish(msg)  # after it ran

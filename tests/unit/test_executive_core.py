@@ -182,6 +182,11 @@ def test_a_plan_not_heard_of_is_sent_again_until_a_status_names_it(cam_driver_pl
     exe.on_status(Status(int(ExecutionState.IDLE), "", -1, 0, 0, 0, "idle", 1))
     assert exe.on_time(10.9) == []  # a heartbeat of any plan is not news of this one
     assert exe.on_time(11.0) == [Execute(plan.plan_id, 2)]
+    # the driver names it (it checks the plan): received, never sent again
+    checking = "plan 'x' received: checking it"
+    exe.on_status(Status(int(ExecutionState.IDLE), plan.plan_id, -1, 0, 0, 0, checking, 2))
+    assert exe.feedback.message == checking
+    assert exe.on_time(11.5) == [] and exe.on_time(14.0) == []
     exe.on_status(Status(EXECUTING, plan.plan_id, -1, 7, 0.0, 0.0, "approaching", 2))
     assert exe.phase.value == "executing"
     assert exe.on_time(20.0) == []  # started: never sent again

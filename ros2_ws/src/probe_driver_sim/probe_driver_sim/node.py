@@ -98,7 +98,7 @@ from probe_driver.errors import DriverConfigError
 from probe_driver.joint_trajectory import JointPoints, JointPointsFollower
 from probe_driver.segments import sample_from
 from probe_driver.stages import home_tips_world
-from probe_driver.status import PlanDeliveries
+from probe_driver.status import DriverStatus, PlanDeliveries
 from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
 from probe_driver_sim.conversions import disturbance_msg_from_event
 from probe_driver_sim.disturbances import Disturbances
@@ -542,7 +542,20 @@ class DriverSimNode(LifecycleNode):
                 state = self.driver.state
                 future = self._checker.submit(self._check, data, state)
                 self._checking = (plan_id, future)
-                return
+                checking = True
+            else:
+                checking = False
+        if checking:
+            # Received: say so at once, naming the plan (the executive stops sending it
+            # again; the check takes a while for a long plan).
+            stamp, _ = self._now()
+            self._publish_status(
+                DriverStatus(
+                    ExecutionState.IDLE, plan_id, message=f"plan {plan_id!r} received: checking it"
+                ),
+                stamp,
+            )
+            return
         if busy is not None:
             self._reject_now(plan_id, 0, f"plan {busy!r} is being checked")
         else:  # executing: the running plan goes on, untouched

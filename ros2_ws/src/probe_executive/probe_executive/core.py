@@ -475,6 +475,11 @@ class Executive:
                 )
                 return []
             return self._finish(Outcome.FAILED, status.message)
+        if state == ExecutionState.IDLE and self.phase == Phase.STARTING:
+            # The driver received the plan and checks it ("plan 'x' received: checking it").
+            fb = self.feedback
+            self._feedback(fb.step_index, fb.step_count, fb.progress, status.message)
+            return []
         if state == EXECUTING:
             if self.phase == Phase.STARTING:
                 self._enter(Phase.EXECUTING)
@@ -576,7 +581,8 @@ class Executive:
         measurement for ``measurement_timeout`` once the plan's first step began or while
         its end is measured (the camera is gone: the plan is stopped and the goal fails,
         or with ``open_loop`` it runs on and succeeds unverified). A plan sent and not yet
-        started is sent again every ``resend_period`` (:class:`Execute` with ``repeat``).
+        started, and that no status names yet, is sent again every ``resend_period``
+        (:class:`Execute` with ``repeat``).
         Call it before every input too, so that the inputs are timed.
         """
         self._now = now_s
@@ -607,9 +613,10 @@ class Executive:
                     f"{silent:.1f} s: the driver is not running or lost the plan (nothing is "
                     "known to be held)",
                 )
-        if self.phase == Phase.STARTING:
-            # Not heard of yet: the plan may have been lost to discovery (sent before the
-            # publisher matched a just-started driver). Send it again; drivers drop repeats.
+        if self.phase == Phase.STARTING and self._last_status_s < self._since:
+            # Not heard of yet (a driver names a plan it checks at once): the plan may have
+            # been lost to discovery (sent before the publisher matched a just-started
+            # driver). Send it again; drivers drop repeats.
             last, repeats = self._sent
             if last is None or now_s - last >= s.resend_period:
                 self._sent = (now_s, repeats + 1)
