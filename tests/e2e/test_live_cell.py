@@ -132,7 +132,10 @@ def test_goals_keep_the_grasp_across_failures_and_a_reached_goal_succeeds_at_onc
     for plan in plans:
         own = [s for s in statuses if s.plan_id == plan.plan_id]
         states = [s.state for s in own]
-        assert states[0] == ExecutionStatus.STATE_EXECUTING
+        # named at once when received (the executive stops sending it), then it runs
+        assert states[0] == ExecutionStatus.STATE_IDLE
+        assert own[0].message == f"plan {plan.plan_id!r} received: checking it"
+        assert ExecutionStatus.STATE_EXECUTING in states[1:]
         assert ExecutionStatus.STATE_SUCCEEDED in states
         running = [_ns(s) for s in own if s.state == ExecutionStatus.STATE_EXECUTING]
         gaps = sorted(b - a for a, b in itertools.pairwise(running))
