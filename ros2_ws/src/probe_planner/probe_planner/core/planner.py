@@ -177,6 +177,37 @@ def _tail_rows(src_parts, dst_parts, cost_parts, n_base: int, n_total: int, base
     }
 
 
+def _pair_keys(rows: list, G: int) -> np.ndarray:
+    """``e · G + row`` of every row of ``rows[e]``, concatenated (sorted when each
+    ``rows[e]`` is sorted and below ``G``), int64."""
+    if not len(rows):
+        return np.zeros(0, np.int64)
+    sizes = np.fromiter((len(r) for r in rows), dtype=np.int64, count=len(rows))
+    flat = np.concatenate([np.asarray(r, dtype=np.int64) for r in rows])
+    return flat + np.repeat(np.arange(len(rows), dtype=np.int64) * G, sizes)
+
+
+def _common_rows(rows_from: list, rows_to: list, G: int) -> tuple[np.ndarray, np.ndarray]:
+    """The rows common to ``rows_from[e]`` and ``rows_to[e]`` for every pair ``e``.
+
+    Parameters
+    ----------
+    rows_from, rows_to : list of P sorted arrays of unique catalogue rows (< ``G``)
+
+    Returns
+    -------
+    pair, row : ndarray of int64, shape (m,)
+        Sorted by pair, then by row (what one ``intersect1d`` per pair, concatenated,
+        gives), found by one binary search of the sorted keys ``pair · G + row``.
+    """
+    a, b = _pair_keys(rows_from, G), _pair_keys(rows_to, G)
+    if len(a) == 0 or len(b) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    pos = np.minimum(np.searchsorted(b, a), len(b) - 1)
+    common = a[b[pos] == a]
+    return np.divmod(common, G)
+
+
 @dataclass(frozen=True, eq=False)
 class _PatchTails:
     """The temporary nodes each patch target's terminal move runs through, read off the
@@ -281,6 +312,10 @@ class Planner:
         self._lock = threading.Lock()
         self._workspace = SearchWorkspace()
         self._forces: dict[tuple, np.ndarray | None] = {}  # see _pulloff_forces
+        # Within one plan() call (under the lock), the eligible layers and the nearest
+        # samples of the orientations its query builds ask about: the retry and the
+        # diagnosis rebuild the query of the same request (None outside plan()).
+        self._memo: dict | None = None
         self._symmetry: Symmetry | None = None
         self.oset = self.graph.orientations
         self.catalogue = self.graph.catalogue
@@ -302,12 +337,33 @@ class Planner:
         return self._layer(quat)[0]
 
     def _layer(self, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Eligible catalogue rows at an orientation, and its separation table (1, 6, n, n)."""
+        """Eligible catalogue rows at an orientation, and its separation table (1, 6, n, n)
+        (read-only arrays; kept for the rest of a :meth:`plan` call, see :attr:`_memo`)."""
+        key = ("layer", np.asarray(quat, dtype=float).tobytes())
+        if self._memo is not None and key in self._memo:
+            return self._memo[key]
         R = Rotation.from_quat(quat).as_matrix()[None]
         acc = eligibility.accessible_contacts(self.cell, R)
         free = eligibility.cones_free_static(self.cell, R, acc)
         rows = np.flatnonzero(eligibility.eligible_grasps(self.cell, self.catalogue, acc, free)[0])
+        rows.flags.writeable = free.flags.writeable = False
+        if self._memo is not None:
+            self._memo[key] = rows, free
         return rows, free
+
+    def _nearest(self, q: np.ndarray, k: int) -> np.ndarray:
+        """Indices of the ``k`` samples nearest to ``q``, nearest first (ties by index):
+        :func:`~probe_common.rotations.nearest_orientations`, whose order is kept for the
+        rest of a :meth:`plan` call (the retry and the diagnosis ask again, for other k)."""
+        k_memo = max(self.connect_k, self.connect_k_retry, self.patch_k, 1)
+        k_memo = min(k_memo, self.oset.n_orientations)
+        if self._memo is None or k > k_memo:
+            return nearest_orientations(q, self.oset.quaternions, k)[0]
+        key = ("nearest", np.asarray(q, dtype=float).tobytes())
+        if key not in self._memo:
+            # The k nearest are the first k of the stable order: one order serves every k.
+            self._memo[key] = nearest_orientations(q, self.oset.quaternions, k_memo)[0]
+        return self._memo[key][:k]
 
     def explain_grasp(self, grasp: tuple[int, ...], quat: np.ndarray) -> str:
         """Why a grasp is not eligible at an orientation (empty string if it is)."""
@@ -358,7 +414,7 @@ class Planner:
         """
         out = []
         for q in (q_s, q_g):
-            near, _ = nearest_orientations(q, self.oset.quaternions, self.patch_k)
+            near = self._nearest(q, self.patch_k)
             ends = Rotation.from_quat(self.oset.quaternions[near])
             here = Rotation.from_quat(q)
             delta = (ends * here.inv()).as_rotvec()  # world-frame rotation to each sample
@@ -385,12 +441,7 @@ class Planner:
             Rotation angle of each pair [rad].
         """
         axes, angles = self._rotations_between(R_from, R_to)
-        e_list, g_list = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
-        for e in range(len(rows_from)):
-            common = np.intersect1d(rows_from[e], rows_to[e], assume_unique=True)
-            e_list.append(np.full(len(common), e, dtype=np.int64))
-            g_list.append(common.astype(np.int64))
-        e_arr, g_arr = np.concatenate(e_list), np.concatenate(g_list)
+        e_arr, g_arr = _common_rows(rows_from, rows_to, len(self.catalogue))
         if not check:
             return e_arr, g_arr, angles
         ok = transitions.rotation_feasible(
@@ -426,18 +477,22 @@ class Planner:
         lo = int(offset[goal_layers[0]])
         hi = int(offset[goal_layers[-1]] + sizes[goal_layers[-1]])
         n_p = hi - lo
-        src = np.concatenate(src_parts)
-        dst = np.concatenate(dst_parts)
-        cost = np.concatenate(cost_parts)
-        inside = (src >= lo) & (src < hi) & (dst >= lo) & (dst < hi)
+        # The edges inside the patch, part by part (the parts are never concatenated
+        # whole: millions of gait edges on a large graph).
+        src_in, dst_in, cost_in = [], [], []
+        for src, dst, cost in zip(src_parts, dst_parts, cost_parts, strict=True):
+            inside = np.flatnonzero((src >= lo) & (src < hi) & (dst >= lo) & (dst < hi))
+            src_in.append(src[inside] - lo)
+            dst_in.append(dst[inside] - lo)
+            cost_in.append(cost[inside])
         into = (direct_ids >= lo) & (direct_ids < hi)
         goal = n_p  # the virtual goal node
         rev = sp.csr_matrix(
             (
-                np.concatenate([cost[inside], direct_cost[into]]),
+                np.concatenate([*cost_in, direct_cost[into]]),
                 (
-                    np.concatenate([dst[inside] - lo, np.full(int(into.sum()), goal)]),
-                    np.concatenate([src[inside] - lo, direct_ids[into] - lo]),
+                    np.concatenate([*dst_in, np.full(int(into.sum()), goal)]),
+                    np.concatenate([*src_in, direct_ids[into] - lo]),
                 ),
             ),
             shape=(n_p + 1, n_p + 1),
@@ -530,14 +585,14 @@ class Planner:
         temp_layer = np.repeat(np.arange(T), sizes)
         temp_grasp = np.concatenate(temp_rows).astype(np.int64)
 
+        # Layer j's rows are sorted and the layers follow each other: the keys
+        # j · G + row of the tail's temporary nodes are sorted, in node order.
+        temp_keys = _pair_keys(temp_rows, len(cat))
+
         def temp_id(layer: np.ndarray, rows: np.ndarray) -> np.ndarray:
             """Node ids of (temporary layer, catalogue row) pairs (rows eligible there)."""
-            layer = np.asarray(layer, dtype=np.int64)
-            out = np.empty(len(layer), dtype=np.int64)
-            for j in np.unique(layer):
-                sel = layer == j
-                out[sel] = offset[j] + np.searchsorted(temp_rows[j], rows[sel])
-            return out
+            key = np.asarray(layer, dtype=np.int64) * len(cat) + np.asarray(rows, np.int64)
+            return n_base + np.searchsorted(temp_keys, key)
 
         free = np.concatenate([f for _, f in layers])
         gs_src, gs_dst = transitions.gait_pairs(cell, cat, temp_layer, temp_grasp, free)
@@ -569,7 +624,7 @@ class Planner:
             )
 
         # Temporary layers → their nearest sampled orientations (and back, for the patch).
-        near = [nearest_orientations(q, self.oset.quaternions, k)[0] for q in temp_q]
+        near = [self._nearest(q, k) for q in temp_q]
         pair_t = np.repeat(np.arange(T), k)
         pair_o = np.concatenate(near)
         e, rows, angles = self._joins(
@@ -595,7 +650,7 @@ class Planner:
             )
 
         # Nearest sampled orientations → goal (targets with their terminal rotation).
-        near_g, _ = nearest_orientations(q_g, self.oset.quaternions, k)
+        near_g = self._nearest(q_g, k)
         goal_rows = self.eligible_at(q_g)
         e, rows, angles = self._joins(
             self.oset.matrices[near_g],
@@ -889,6 +944,7 @@ class Planner:
             kind, the counts and the closest reachable orientation.
         """
         with self._lock:  # the query buffers and the search workspace are shared
+            self._memo = {}
             try:
                 if request.goal_symmetry == "auto":
                     return self._plan_symmetric(request)
@@ -899,6 +955,8 @@ class Planner:
                 raise diagnosis.with_diagnosis(
                     self, replace(request, goal_symmetry="none"), exc
                 ) from exc
+            finally:
+                self._memo = None
 
     @property
     def symmetry(self) -> Symmetry:
