@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
-# Run the demo: the whole cell in one process on a bundled object. It plans a 120°
-# reorientation of the "cam" (probe-cell's default object) with finger gaits, executes it
-# on the simulated four-probe driver, records every topic to MCAP and renders the review
-# (PNG timeline, GIF animation, self-contained HTML page) into out/demo
-# ($PROBE_DEMO_OUTPUT). Extra arguments go to probe-cell (see `probe-cell --help`).
+# Run the demo: the whole cell in one process on a bundled object, closed loop. The
+# executive takes a /reorient goal (a 120° reorientation of the "cam", probe-cell's default
+# object), plans it with finger gaits, executes it on the simulated four-probe driver and
+# checks the result on the simulated camera; every topic (every node's /diagnostics too)
+# is recorded to MCAP and the review rendered (PNG timeline, GIF animation, self-contained
+# HTML page) into out/demo ($PROBE_DEMO_OUTPUT). Extra arguments go to probe-cell (see
+# `probe-cell --help`; `--profile realistic` adds disturbances the loop corrects).
 set -euo pipefail
 
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -14,4 +16,4 @@ export MPLBACKEND="${MPLBACKEND:-Agg}"
 # DDS stays on this machine unless the caller says otherwise.
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 
-exec .venv/bin/probe-cell --output "${PROBE_DEMO_OUTPUT:-out/demo}" "$@"
+exec .venv/bin/probe-cell --closed-loop --output "${PROBE_DEMO_OUTPUT:-out/demo}" "$@"
