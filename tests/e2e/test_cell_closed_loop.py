@@ -5,7 +5,7 @@ One slip is injected in the middle of the first rotation: the executive replans 
 plan on ``/execute``) and ends within tolerance; the recording holds the measurements and
 the disturbance, and the review's closed-loop figure and page section mark the replan.
 (The open-loop baseline with the same slip missing the goal is checked in the in-process
-loop, tests/unit/test_executive_core.py, in a fraction of the time.)
+loop, tests/integration/test_executive_closed_loop.py, in a fraction of the time.)
 """
 
 from __future__ import annotations

@@ -1,9 +1,10 @@
-"""The executive's decisions (pure) and the closed loop in one thread (no DDS).
+"""The executive's decisions (pure): its state machine in one thread, no DDS.
 
 The deviation from a plan is zero along the plan's own orientations and equals an offset
 across it; the state machine answers with the right commands (no plan, rejection, a
-cancel of the action); and the in-process loop of planner, disturbed driver, camera and
-executive recovers from a slip injected mid-rotation, where the open loop misses the goal.
+cancel of the action, timeouts, resends). The plan is a synthetic one (the state machine
+reads only its id, steps, grasps and orientations); the in-process loop of planner,
+disturbed driver, camera and executive is tests/integration/test_executive_closed_loop.py.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from scipy.spatial.transform import Rotation
 
 from probe_common.execution import ExecutionState
 from probe_common.steps import StepKind
-from probe_driver_sim.disturbances import DisturbanceProfile, load_profile
+from probe_driver_sim.synthetic import synthetic_plan
 from probe_executive.core import (
     CANCELLED,
     EXECUTING,
@@ -37,13 +38,24 @@ from probe_executive.core import (
     plan_deviation,
     step_orientations,
 )
-from probe_tools.closed_loop import simulate
 
 GOAL = ReorientGoal("cam", (0.0, 0.0, 0.0, 1.0), CAM_GOAL)
 
 
-def test_deviation_is_zero_along_the_plan_and_the_offset_across_it(cam_driver_plan):
-    plan = cam_driver_plan
+@pytest.fixture(scope="module")
+def plan(stages):
+    """A plan of GOAL without the planner: half the turn, a gait, the other half.
+
+    probe_driver_sim.synthetic on its cube's contacts, from the identity at the origin to
+    CAM_GOAL: a plan the driver would accept, with rotations for the deviation to follow.
+    """
+    half = 0.5 * Rotation.from_quat(CAM_GOAL).as_rotvec()
+    axis, angle = half / np.linalg.norm(half), float(np.linalg.norm(half))
+    steps = [("rotate", axis, angle), ("gait", (1, 3, 0, 10)), ("rotate", axis, angle)]
+    return synthetic_plan(stages, steps, plan_id="cam-120")
+
+
+def test_deviation_is_zero_along_the_plan_and_the_offset_across_it(plan):
     for i in range(len(plan.steps)):
         for q in step_orientations(plan, i, samples=9):
             assert plan_deviation(plan, i, q) < 1e-6
@@ -59,7 +71,7 @@ def test_deviation_is_zero_along_the_plan_and_the_offset_across_it(cam_driver_pl
     assert math.degrees(plan_deviation(plan, rotate, off.as_quat())) == pytest.approx(2.0, abs=0.1)
 
 
-def test_no_plan_and_a_rejected_plan_end_the_goal_with_the_reason(cam_driver_plan):
+def test_no_plan_and_a_rejected_plan_end_the_goal_with_the_reason(plan):
     exe = Executive(GOAL, ExecutiveSettings())
     (request,) = exe.start()
     assert isinstance(request, RequestPlan) and request.start_grasp is None
@@ -69,17 +81,17 @@ def test_no_plan_and_a_rejected_plan_end_the_goal_with_the_reason(cam_driver_pla
 
     exe = Executive(GOAL, ExecutiveSettings())
     exe.start()
-    assert exe.on_plan(cam_driver_plan) == [Execute(cam_driver_plan.plan_id)]
-    status = Status(REJECTED, cam_driver_plan.plan_id, -1, 0, 0, 0, "plan 'x' rejected: bad", 1)
+    assert exe.on_plan(plan) == [Execute(plan.plan_id)]
+    status = Status(REJECTED, plan.plan_id, -1, 0, 0, 0, "plan 'x' rejected: bad", 1)
     (finish,) = exe.on_status(status)
     assert finish.result.reason == "the driver rejected the plan: plan 'x' rejected: bad"
 
 
-def test_cancelling_the_goal_cancels_the_motion(cam_driver_plan):
+def test_cancelling_the_goal_cancels_the_motion(plan):
     exe = Executive(GOAL, ExecutiveSettings())
     exe.start()
-    exe.on_plan(cam_driver_plan)
-    pid = cam_driver_plan.plan_id
+    exe.on_plan(plan)
+    pid = plan.plan_id
     assert exe.on_status(Status(EXECUTING, pid, 0, 7, 0.2, 0.1, "step 1 of 7", 10)) == []
     assert exe.cancel() == [Cancel()]
     (finish,) = exe.on_status(Status(CANCELLED, pid, 0, 7, 0.3, 0.1, "cancelled in ...", 20))
@@ -98,9 +110,8 @@ def _running(plan, settings: ExecutiveSettings, t: float = 0.0) -> Executive:
 
 
 def test_without_measurements_the_plan_is_stopped_and_the_goal_fails_naming_the_topic(
-    cam_driver_plan,
+    plan,
 ):
-    plan = cam_driver_plan
     exe = _running(plan, ExecutiveSettings(measurement_timeout=2.0))
     assert exe.on_time(1.9) == []  # within the timeout, statuses keep coming
     exe.on_status(Status(EXECUTING, plan.plan_id, 0, 7, 0.5, 0.1, "step 1", 20))
@@ -118,8 +129,7 @@ def test_without_measurements_the_plan_is_stopped_and_the_goal_fails_naming_the_
     assert exe.on_time(3.0) == []
 
 
-def test_open_loop_runs_the_plan_to_its_end_and_says_so(cam_driver_plan):
-    plan = cam_driver_plan
+def test_open_loop_runs_the_plan_to_its_end_and_says_so(plan):
     exe = _running(plan, ExecutiveSettings(measurement_timeout=1.0, open_loop=True))
     exe.on_status(Status(EXECUTING, plan.plan_id, 3, 7, 0.5, 0.5, "step 4", 20))
     assert exe.on_time(1.5) == []
@@ -134,8 +144,7 @@ def test_open_loop_runs_the_plan_to_its_end_and_says_so(cam_driver_plan):
     assert exe.held_after == Held("cam", tuple(plan.steps[-1].grasp_after))
 
 
-def test_a_silent_or_restarted_driver_ends_the_goal_and_nothing_is_held(cam_driver_plan):
-    plan = cam_driver_plan
+def test_a_silent_or_restarted_driver_ends_the_goal_and_nothing_is_held(plan):
     exe = _running(plan, ExecutiveSettings(status_timeout=3.0, measurement_timeout=60.0))
     (finish,) = exe.on_time(3.5)
     assert finish.result.outcome == Outcome.FAILED
@@ -148,8 +157,7 @@ def test_a_silent_or_restarted_driver_ends_the_goal_and_nothing_is_held(cam_driv
     assert exe.held_after is None
 
 
-def test_a_plan_being_checked_waits_on_the_heartbeat_then_times_out(cam_driver_plan):
-    plan = cam_driver_plan
+def test_a_plan_being_checked_waits_on_the_heartbeat_then_times_out(plan):
     exe = Executive(GOAL, ExecutiveSettings(status_timeout=3.0, plan_timeout=20.0))
     exe.on_time(0.0)
     exe.start()
@@ -171,8 +179,7 @@ def test_a_plan_being_checked_waits_on_the_heartbeat_then_times_out(cam_driver_p
     assert "on /execution_status for 3.5 s" in finish.result.reason
 
 
-def test_a_plan_not_heard_of_is_sent_again_until_a_status_names_it(cam_driver_plan):
-    plan = cam_driver_plan
+def test_a_plan_not_heard_of_is_sent_again_until_a_status_names_it(plan):
     exe = Executive(GOAL, ExecutiveSettings(resend_period=0.5))
     exe.on_time(10.0)
     exe.start()
@@ -210,8 +217,8 @@ def test_an_unanswered_plan_request_times_out():
     assert finish.result.reason == "no plan from the start: /plan did not answer in 5 s"
 
 
-def test_a_goal_already_reached_succeeds_with_no_motion(cam_driver_plan):
-    at_goal = replace(cam_driver_plan, steps=(), start_orientation=cam_driver_plan.goal_orientation)
+def test_a_goal_already_reached_succeeds_with_no_motion(plan):
+    at_goal = replace(plan, steps=(), start_orientation=plan.goal_orientation)
     exe = Executive(GOAL, ExecutiveSettings())
     exe.start()
     (finish,) = exe.on_plan(at_goal)
@@ -220,7 +227,7 @@ def test_a_goal_already_reached_succeeds_with_no_motion(cam_driver_plan):
     assert exe.feedback.message == "already at the goal: nothing to execute"
 
 
-def test_the_grasp_in_hand_survives_a_goal_for_another_object(cam_driver_plan):
+def test_the_grasp_in_hand_survives_a_goal_for_another_object(plan):
     held = Held("cam", (0, 23, 31, 35))
     other = Executive(ReorientGoal("nosuchpart", (0, 0, 0, 1), CAM_GOAL), ExecutiveSettings(), held)
     (request,) = other.start()
@@ -245,24 +252,3 @@ def test_settings_are_checked():
         ReorientGoal("cam", (0, 0, 0, 1), (0, 0, 0, 0))
     with pytest.raises(ValueError, match="goal_orientation must be a unit quaternion"):
         ReorientGoal("cam", (0, 0, 0, 1), (0, 0, 0, 1.1))
-
-
-def test_the_closed_loop_recovers_from_a_slip_the_open_loop_misses(cam_planner, stages):
-    # realistic noise, no random slips: one slip of 6° injected in the middle of step 1
-    profile = DisturbanceProfile(
-        **{
-            **load_profile("realistic").to_dict(),
-            "name": "one-slip",
-            "slip_rate_per_s": 0.0,
-            "pulloff_scale": [1.0, 1.0],
-            "scheduled_slips": ["1:0.5:6"],
-        }
-    )
-    closed = simulate(cam_planner, stages, profile, GOAL, seed=4)
-    open_loop = simulate(cam_planner, stages, profile, GOAL, seed=4, closed_loop=False)
-    assert closed.outcome == "succeeded", closed.reason
-    assert closed.replans >= 1 and len(closed.recover_s) >= 1
-    assert math.degrees(closed.final_error) < 1.0
-    assert abs(math.degrees(closed.measured_error) - math.degrees(closed.final_error)) < 0.5
-    assert any("slipped at step 1" in m for m in closed.disturbances)
-    assert math.degrees(open_loop.final_error) > 4.0

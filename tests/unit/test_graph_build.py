@@ -1,5 +1,8 @@
-"""Unit tests of the graph assembly helpers (probe_planner.core.graph) and of the gait edges
-(probe_planner.core.transitions) against dense oracles."""
+"""Unit tests of the graph assembly helpers (probe_planner.core.graph) against dense oracles.
+
+(The gait edges of a real graph found in runs against one pass over all nodes:
+tests/integration/test_chunked_build.py.)
+"""
 
 from __future__ import annotations
 
@@ -63,27 +66,3 @@ def test_assemble_equals_a_lexicographic_sort(seed):
     dense[src, dst] = all_cost
     assert np.array_equal(adjacency.toarray(), dense)
     assert isinstance(adjacency, sp.csr_matrix) and adjacency.has_sorted_indices
-
-
-def test_gait_pairs_in_runs_equal_gait_pairs_at_once(monkeypatch):
-    """Runs of whole orientations give the same gait edges as one pass over all nodes."""
-    from probe_common.probes import default_probe_set
-    from probe_planner.core import transitions
-    from probe_planner.core.eligibility import accessible_contacts, cones_free_static
-    from probe_planner.core.objects import load_bundled
-    from probe_planner.core.params import PlannerParams
-    from probe_planner.core.planner import Planner
-
-    planner = Planner(load_bundled("cam"), default_probe_set(), PlannerParams(generations=2))
-    g, cell, cat = planner.graph, planner.cell, planner.catalogue
-    R = g.orientations.matrices
-    free = cones_free_static(cell, R, accessible_contacts(cell, R))
-    # Shuffled nodes: runs must not rely on the input being sorted by orientation.
-    perm = np.random.default_rng(0).permutation(g.n_nodes)
-    orient, grasp = g.node_orient[perm], g.node_grasp[perm]
-    once = transitions.gait_pairs(cell, cat, orient, grasp, free)
-    monkeypatch.setattr(transitions, "_GAIT_CHUNK", 500)
-    runs = transitions.gait_pairs(cell, cat, orient, grasp, free)
-    assert len(once[0]) > 1000 and g.n_nodes > 10 * 500  # several runs, many edges
-    assert set(zip(*once, strict=True)) == set(zip(*runs, strict=True))
-    assert len(once[0]) == len(runs[0])

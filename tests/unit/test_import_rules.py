@@ -18,6 +18,7 @@ fails here.
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -54,6 +55,13 @@ def _resolve(module: str, name: str | None, known) -> str:
     return module
 
 
+@functools.cache
+def _import_statements(source: str) -> tuple[ast.Import | ast.ImportFrom, ...]:
+    """Every import statement of ``source`` (parsed once: each rule walks every module)."""
+    nodes = ast.walk(ast.parse(source))
+    return tuple(n for n in nodes if isinstance(n, (ast.Import, ast.ImportFrom)))
+
+
 def imports_of(name: str, source: str, known) -> list[tuple[str, str | None, int]]:
     """(imported module, imported name or None, line) of every import in ``source``.
 
@@ -62,7 +70,7 @@ def imports_of(name: str, source: str, known) -> list[tuple[str, str | None, int
     """
     package = name if MODULES.get(name, Path()).name == "__init__.py" else name.rpartition(".")[0]
     out = []
-    for node in ast.walk(ast.parse(source)):
+    for node in _import_statements(source):
         if isinstance(node, ast.Import):
             out += [(a.name, None, node.lineno) for a in node.names]
         elif isinstance(node, ast.ImportFrom):

@@ -28,7 +28,6 @@ from probe_planner.core.objects import (
     load_bundled,
     resolve_object,
 )
-from probe_tools.object_pictures import render_object_png
 
 NAMES = bundled_object_names()
 REPO = pathlib.Path(__file__).resolve().parents[2]
@@ -222,26 +221,6 @@ def test_cli_write_regenerates_same_files(tmp_path, generated):
 def test_cli_needs_an_action():
     with pytest.raises(SystemExit):
         main([])
-
-
-def test_render_png(tmp_path):
-    from probe_planner.core.contacts import sample_contacts
-
-    obj = load_bundled("lpart")
-    contacts = sample_contacts(obj, 12, np.random.default_rng(0))
-    path = render_object_png(obj, tmp_path / "lpart.png", contacts)
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    assert len(data) < 150_000
-
-
-def test_pictures_cli_draws_every_bundled_object(tmp_path, capsys):
-    from probe_tools.object_pictures import main as pictures
-
-    assert pictures([str(tmp_path)]) == 0
-    for name in NAMES:
-        assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
-    assert capsys.readouterr().out.count("contacts, extent") == len(NAMES)
 
 
 @pytest.mark.parametrize("name", NAMES)

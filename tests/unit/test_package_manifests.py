@@ -12,6 +12,7 @@ probe_tools, which is checked by the same rule.
 from __future__ import annotations
 
 import ast
+import functools
 import re
 import sys
 import xml.etree.ElementTree as ET
@@ -55,7 +56,9 @@ LOADED_BY = {
 ROS_TYPE = re.compile(r"([a-z][a-z0-9_]*)/(?:msg|srv|action)/[A-Z]\w*")
 
 
-def _imports(package: Path) -> set[str]:
+@functools.cache
+def _imports(package: Path) -> frozenset[str]:
+    """Top-level modules imported or named as ROS types under ``package`` (scanned once)."""
     tops = set()
     for path in package.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
@@ -66,7 +69,7 @@ def _imports(package: Path) -> set[str]:
             elif isinstance(node, ast.Constant) and isinstance(node.value, str):
                 if m := ROS_TYPE.fullmatch(node.value):
                     tops.add(m.group(1))
-    return tops
+    return frozenset(tops)
 
 
 def _import_name(key: str) -> str:

@@ -1,5 +1,7 @@
-"""The cold build on several threads (probe_planner.core.parallel): the same bits as the
-serial build, and the staged force-closure quality equal to the one-pass computation."""
+"""The cold build on several threads (probe_planner.core.parallel): the chunk map, the
+stability table the same bits on one or several threads, and the staged force-closure
+quality equal to the one-pass computation. (The cam's whole graph on 1 and on 3 threads:
+tests/integration/test_chunked_build.py.)"""
 
 from __future__ import annotations
 
@@ -69,42 +71,3 @@ def test_stability_table_is_the_same_on_one_or_several_workers(monkeypatch):
     for t in tables[1:]:
         np.testing.assert_array_equal(t.quality, tables[0].quality)
         np.testing.assert_array_equal(t.is_fc, tables[0].is_fc)
-
-
-def test_graph_is_the_same_on_one_or_several_workers(monkeypatch):
-    """Stability table, nodes, rotation and gait edges, in chunks on 1 and on 3 threads."""
-    from probe_common.probes import default_probe_set
-    from probe_planner.core import eligibility, graph, transitions
-    from probe_planner.core.objects import load_bundled
-    from probe_planner.core.params import PlannerParams
-    from probe_planner.core.planner import Planner
-
-    # Small chunks everywhere, so that every phase has several of them.
-    monkeypatch.setattr(stability, "TRIPLE_CHUNK", 256)
-    monkeypatch.setattr(graph, "_CANDIDATE_CHUNK", 5_000)
-    monkeypatch.setattr(graph, "_ELIGIBLE_BLOCK", 3)
-    monkeypatch.setattr(transitions, "_GAIT_CHUNK", 2_000)
-    graphs = []
-    for workers in ("1", "3"):
-        monkeypatch.setenv(parallel.WORKERS_ENV, workers)
-        calls = []
-        real = parallel.map_chunks
-
-        def spy(fn, chunks, workers=None, _real=real, _calls=calls):
-            out = _real(fn, chunks, workers)
-            _calls.append(len(out))
-            return out
-
-        for module in (stability, stability_tables, graph, transitions, eligibility):
-            monkeypatch.setattr(module, "map_chunks", spy)
-        planner = Planner(load_bundled("cam"), default_probe_set(), PlannerParams(generations=2))
-        assert sum(n > 1 for n in calls) >= 4  # every phase went through the pool in pieces
-        graphs.append(planner.graph)
-    a, b = graphs
-    assert a.n_nodes > 10_000 and a.adjacency.nnz > 50_000
-    for name in ("node_orient", "node_grasp", "edge_src"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
-    for name in ("indptr", "indices", "data"):
-        np.testing.assert_array_equal(getattr(a.adjacency, name), getattr(b.adjacency, name))
-    np.testing.assert_array_equal(a.cell.stability.quality, b.cell.stability.quality)
-    np.testing.assert_array_equal(a.cell.pulloff, b.cell.pulloff)

@@ -1,8 +1,10 @@
-"""The reach corpus (probe_tools.parts): closed, sized, walled, seeded, loadable parts."""
+"""The reach corpus (probe_tools.parts): closed, sized, walled, seeded parts.
+
+(Every part loaded by the planner and hosting contacts: tests/integration/test_corpus_contacts.py.)
+"""
 
 from __future__ import annotations
 
-import hashlib
 import math
 import pathlib
 
@@ -11,8 +13,6 @@ import pytest
 import trimesh
 from shapely.geometry import box
 
-from probe_planner.core.contacts import sample_contacts
-from probe_planner.core.mesh import ObjectModel
 from probe_planner.core.solids import difference, disc, extrude, finish_mesh, prism_xz, union
 from probe_tools import parts as parts_module
 from probe_tools.parts import (
@@ -27,7 +27,6 @@ from probe_tools.parts import (
     family_rng,
     main,
     make_part,
-    part_object,
     thinnest_wall,
     wall_thickness,
     write_corpus,
@@ -177,32 +176,6 @@ def test_part_arrays_are_read_only(parts_by_seed):
     part = parts_by_seed[0][0]
     with pytest.raises(ValueError):
         part.mesh.vertices[0, 0] = 1.0
-
-
-@pytest.mark.parametrize("seed", SEEDS)
-def test_planner_objects_host_contacts(parts_by_seed, seed, tmp_path):
-    problems = []
-    counts = {}
-    for part in parts_by_seed[seed]:
-        obj = part_object(part, tmp_path)
-        assert isinstance(obj, ObjectModel)
-        assert obj.name == part.name
-        path = pathlib.Path(obj.source)
-        assert path == tmp_path / f"{part.name}.ply"
-        assert obj.digest == hashlib.sha256(path.read_bytes()).hexdigest()
-        if part.family in OPEN_FAMILIES:
-            if not (obj.repairs and obj.closed):
-                problems.append(f"{part.name}: the loader did not close it: {obj.repairs}")
-        elif obj.repairs or len(obj.faces) != len(part.mesh.faces):
-            problems.append(f"{part.name}: the loader changed the mesh: {obj.repairs}")
-        else:
-            np.testing.assert_allclose(obj.extent, part.extent, atol=1e-6)
-        contacts = sample_contacts(obj, 44, np.random.default_rng(0))
-        counts[part.name] = contacts.n
-        if contacts.n < 10:
-            problems.append(f"{part.name}: only {contacts.n} contact points")
-    assert not problems, "\n".join(problems)
-    print(counts)
 
 
 def test_write_corpus_writes_one_ply_per_part(parts_by_seed, tmp_path):

@@ -71,7 +71,9 @@ def test_hexagonal_prism_is_sixfold_and_a_cylinder_axial(tmp_path):
     notched = _load(tmp_path, extrude(hexagon_pierced, 0, 40), "hex_notch")
     sym = detect_symmetry(notched, np.random.default_rng(0))
     assert all(abs(ax[2]) < 0.99 for ax in sym.axes), sym.describe()
-    cyl = _load(tmp_path, trimesh.creation.cylinder(radius=20.0, height=200.0, sections=96), "pin")
+    # 48 facets: more than any order tested one by one (12), and within 0.05 µm of the
+    # round surface (the tolerance is 1 % of the size: 2 µm), so a body of revolution.
+    cyl = _load(tmp_path, trimesh.creation.cylinder(radius=20.0, height=200.0, sections=48), "pin")
     sym = detect_symmetry(cyl, np.random.default_rng(0))
     assert sym.orders[0] > 12 and abs(abs(sym.axes[0][2]) - 1) < 1e-6, sym.describe()
 

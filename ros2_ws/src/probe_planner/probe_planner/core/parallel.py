@@ -6,7 +6,8 @@ numpy's compiled loops and BLAS, which release the GIL; so threads run them side
 with no copy of the inputs (processes would pickle them) and no memory outside this
 process's own accounting. Every chunk is computed exactly as in a serial loop and the
 results come back in chunk order, so a build is the same bit for bit whatever the number
-of workers (tests/unit/test_parallel_build.py).
+of workers (tests/unit/test_parallel_build.py: the stability table;
+tests/integration/test_chunked_build.py: a whole graph).
 
 The number of workers is ``$PROBE_PLANNER_WORKERS`` if set (1 = serial, in this thread),
 else the CPUs this process may run on.
