@@ -129,9 +129,14 @@ def test_the_driver_restarted_mid_goal_ends_it_and_nothing_is_held(live_cell, tm
     assert result.reason.startswith("the driver restarted during the plan: started: idle"), (
         result.reason
     )
+    # the cell goes on: the next goal, planned with nothing in hand, reaches the goal
+    # (its plan may go out before the executive matched the new driver: it is resent)
+    status, again = cell.reorient(cell.goal())
+    assert status == GoalStatus.STATUS_SUCCEEDED, (again.reason, cell.logs())
     events = _events(cell, tmp_path / "run.mcap")
-    assert events[-1]["event"] == "result" and events[-1]["outcome"] == "failed"
-    assert events[-1]["reason"] == result.reason
+    results = [e for e in events if e["event"] == "result"]  # after the handshake's goal
+    assert [e["outcome"] for e in results[-2:]] == ["failed", "succeeded"], results
+    assert results[-2]["reason"] == result.reason
 
 
 def test_a_second_client_is_rejected_while_a_goal_runs(live_cell, tmp_path):
