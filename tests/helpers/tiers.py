@@ -54,6 +54,7 @@ UNIT_TESTS_BY_PACKAGE: dict[str, tuple[str, ...]] = {
         "test_parallel_build",
         "test_plan_json",
         "test_planner_settings",
+        "test_query_join",
         "test_search",
         "test_solids",
         "test_stability",

@@ -148,15 +148,20 @@ def _tail_rows(src_parts, dst_parts, cost_parts, n_base: int, n_total: int, base
     The (src, dst) pairs are distinct, so one sort of the combined key
     ``(src − n_base)·n_total + dst`` orders them as a lexicographic sort would; the edge's
     position rides in its low bits, which makes it a plain sort of int64 (start layers have
-    up to ~10⁵ gait edges: several times faster than lexsort or argsort). Returns the
-    ``tail_indptr``, ``tail_indices`` and ``tail_data`` of a
-    :class:`~probe_planner.core.search.JoinedQuery`.
+    up to ~10⁵ gait edges: several times faster than lexsort or argsort). The parts are
+    consumed (the lists are emptied) and the key is worked on in place: a retried query's
+    tail has millions of edges. Returns the ``tail_indptr``, ``tail_indices`` and
+    ``tail_data`` of a :class:`~probe_planner.core.search.JoinedQuery`.
     """
-    src = np.concatenate(src_parts).astype(np.int64)
-    dst = np.concatenate(dst_parts).astype(np.int64)
+    key = np.concatenate(src_parts).astype(np.int64, copy=False)
+    src_parts.clear()
+    key -= n_base
+    key *= n_total
+    key += np.concatenate(dst_parts)
+    dst_parts.clear()
     cost = np.concatenate(cost_parts)
+    cost_parts.clear()
     n_tail = n_total - n_base
-    key = (src - n_base) * n_total + dst
     bits = max(len(key).bit_length(), 1)  # enough low bits for every position
     if n_tail * n_total < 2 ** (62 - bits):
         key <<= bits
@@ -167,12 +172,14 @@ def _tail_rows(src_parts, dst_parts, cost_parts, n_base: int, n_total: int, base
     else:  # pragma: no cover - beyond any graph here
         order = np.argsort(key)
         key = key[order]
-    row, dst = np.divmod(key, n_total)
+    # Rows start where the sorted key reaches row · n_total; the key modulo n_total is the
+    # destination.
+    indptr = np.searchsorted(key, np.arange(n_tail + 1, dtype=np.int64) * n_total)
+    np.remainder(key, n_total, out=key)
     index = base.indices.dtype if n_total < np.iinfo(base.indices.dtype).max else np.int64
-    counts = np.bincount(row, minlength=n_tail)
     return {
-        "tail_indptr": np.concatenate([[0], np.cumsum(counts)]).astype(base.indptr.dtype),
-        "tail_indices": dst.astype(index),
+        "tail_indptr": indptr.astype(base.indptr.dtype),
+        "tail_indices": key.astype(index),
         "tail_data": cost[order],
     }
 
@@ -187,6 +194,10 @@ def _pair_keys(rows: list, G: int) -> np.ndarray:
     return flat + np.repeat(np.arange(len(rows), dtype=np.int64) * G, sizes)
 
 
+#: Largest (distinct arrays × catalogue rows) membership table :func:`_common_rows` fills.
+_MASK_ENTRIES = 1 << 25
+
+
 def _common_rows(rows_from: list, rows_to: list, G: int) -> tuple[np.ndarray, np.ndarray]:
     """The rows common to ``rows_from[e]`` and ``rows_to[e]`` for every pair ``e``.
 
@@ -197,12 +208,35 @@ def _common_rows(rows_from: list, rows_to: list, G: int) -> tuple[np.ndarray, np
     Returns
     -------
     pair, row : ndarray of int64, shape (m,)
-        Sorted by pair, then by row (what one ``intersect1d`` per pair, concatenated,
-        gives), found by one binary search of the sorted keys ``pair · G + row``.
+        Sorted by pair, then by row: what one ``intersect1d`` per pair, concatenated,
+        gives. The callers pass the same few arrays many times on one side (a layer's
+        rows against each of its nearest samples' grasps): a membership table of that
+        side's distinct arrays, (U, G) booleans, is read at every row of the other side,
+        one gather. Otherwise one binary search of the sorted keys ``pair · G + row``.
     """
+    P = len(rows_from)
+    if P == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    distinct = [{id(r): r for r in side} for side in (rows_from, rows_to)]
+    table_side = 0 if len(distinct[0]) <= len(distinct[1]) else 1
+    if len(distinct[table_side]) * G <= _MASK_ENTRIES:
+        table_rows = (rows_from, rows_to)[table_side]
+        probe_rows = (rows_from, rows_to)[1 - table_side]
+        index = {key: u for u, key in enumerate(distinct[table_side])}
+        table = np.zeros((len(index), G), dtype=bool)
+        for key, r in distinct[table_side].items():
+            table[index[key], r] = True
+        which = np.fromiter((index[id(r)] for r in table_rows), dtype=np.int64, count=P)
+        sizes = np.fromiter((len(r) for r in probe_rows), dtype=np.int64, count=P)
+        flat = np.concatenate([np.asarray(r, dtype=np.int64) for r in probe_rows])
+        pair = np.repeat(np.arange(P, dtype=np.int64), sizes)
+        hit = table[np.repeat(which, sizes), flat]
+        return pair[hit], flat[hit]
     a, b = _pair_keys(rows_from, G), _pair_keys(rows_to, G)
     if len(a) == 0 or len(b) == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    if len(a) > len(b):
+        a, b = b, a  # search the shorter: the common keys are the same, in the same order
     pos = np.minimum(np.searchsorted(b, a), len(b) - 1)
     common = a[b[pos] == a]
     return np.divmod(common, G)
@@ -596,9 +630,11 @@ class Planner:
 
         free = np.concatenate([f for _, f in layers])
         gs_src, gs_dst = transitions.gait_pairs(cell, cat, temp_layer, temp_grasp, free)
-        src_parts = [n_base + gs_src]
-        dst_parts = [n_base + gs_dst]
+        gs_src += n_base  # node ids, in place (fresh int64 arrays: no copies kept)
+        gs_dst += n_base
+        src_parts, dst_parts = [gs_src], [gs_dst]
         cost_parts = [np.full(len(gs_src), self.params.gait_cost)]
+        del gs_src, gs_dst
 
         def add_edges(src_ids, dst_ids, cost):
             src_parts.append(src_ids)

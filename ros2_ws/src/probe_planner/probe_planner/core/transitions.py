@@ -36,6 +36,11 @@ if TYPE_CHECKING:
 _GAIT_CHUNK = 200_000
 
 
+#: Candidates :func:`rotation_feasible` checks at once (a retried query's join on a large
+#: graph has millions: their temporaries would take GiB).
+_CHECK_CHUNK = 1 << 19
+
+
 def rotation_feasible(
     cell: CellModel,
     cat: GraspCatalogue,
@@ -67,6 +72,16 @@ def rotation_feasible(
     grasp = np.asarray(grasp, dtype=np.int64)
     if len(edge) == 0:
         return np.zeros(0, dtype=bool)
+    if len(edge) > _CHECK_CHUNK:
+        # Each answer depends on its own (rotation, grasp) only: chunks bound the
+        # temporaries (a dozen int64 per candidate) and change no answer.
+        args = (cell, cat, R_from, axis_world, angle)
+        c = _CHECK_CHUNK
+        parts = [
+            rotation_feasible(*args, edge[i : i + c], grasp[i : i + c])
+            for i in range(0, len(edge), c)
+        ]
+        return np.concatenate(parts)
     phi_ref = float(cell.phi_l[0])
     # Closed-form accessibility for every (probe, contact), only along the rotations asked
     # about (callers pass the whole rotation table with a chunk of it in ``edge``): (U, 4, n).
