@@ -235,3 +235,24 @@ def test_factored_heuristic_values_follow_the_shared_assignments():
     assert set(np.unique(shared)) >= {1, 3}
     expected = np.arange(7.0)[hz.node_orient] + np.pi * (3 - shared[hz.node_grasp])
     np.testing.assert_array_equal(hz.values(), expected)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_breadth_first_order_in_place_equals_scipy_on_the_explicit_graph(seed):
+    """search.breadth_first_order (base CSR and tail read in place) gives the nodes and
+    the order of scipy's breadth_first_order on the materialised graph, from a tail node
+    and from a base node, zero-cost edges included."""
+    from scipy.sparse.csgraph import breadth_first_order as scipy_bfs
+
+    from probe_planner.core.search import breadth_first_order
+
+    rng = np.random.default_rng(seed)
+    q = _joined_query(rng)
+    q = type(q)(
+        **{**q.__dict__, "tail_data": np.where(rng.random(len(q.tail_data)) < 0.3, 0.0, 1.0)}
+    )
+    for source in (q.n_base, q.n_nodes - 1, int(rng.integers(q.n_base))):
+        ref = scipy_bfs(q.adjacency, source, directed=True, return_predecessors=False)
+        got = breadth_first_order(q, source)
+        assert got.dtype == np.int64
+        np.testing.assert_array_equal(got, ref)

@@ -15,7 +15,7 @@ query anything):
   nodes and orientations reachable from the start;
 - the **closest reachable orientation**: among the orientations of the nodes reachable
   from the start layer in the query graph (breadth-first order from the search's source,
-  ``scipy.sparse.csgraph``), the one nearest the goal by geodesic angle, with that angle
+  read off the base graph in place), the one nearest the goal by geodesic angle, with that angle
   and a grasp that holds the part there. Planning to it gives the best the cell can do;
 - for an ungraspable start (or goal), the **nearest graspable orientation**: the nearest
   orientation that has an eligible grasp, among the sampled orientations that have one
@@ -36,11 +36,10 @@ from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
 import numpy as np
-from scipy.sparse.csgraph import breadth_first_order
 from scipy.spatial.transform import Rotation, Slerp
 
 from probe_common.rotations import geodesic_angle
-from probe_planner.core import eligibility
+from probe_planner.core import eligibility, search
 from probe_planner.core.cell_model import CellModel
 from probe_planner.core.errors import NoPathError
 from probe_planner.core.graph import ManipulationGraph
@@ -303,9 +302,7 @@ def diagnose(planner: Planner, request: PlanRequest, error: NoPathError) -> NoPa
     query = planner.build_query(request, connect_k=k)
     qg = query.graph
     (source,) = qg.sources
-    reached = breadth_first_order(
-        qg.adjacency, int(source), directed=True, return_predecessors=False
-    )
+    reached = search.breadth_first_order(qg, int(source))
     reached = reached[reached != query.super_source]
     n_base = g.n_nodes
     in_base = reached[reached < n_base]

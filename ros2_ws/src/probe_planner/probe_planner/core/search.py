@@ -501,6 +501,57 @@ if numba is not None:
     _h_of = numba.njit(cache=True, nogil=True, inline="always")(_h_of)
     _astar_kernel = numba.njit(cache=True, nogil=True)(_astar_kernel)
 
+
+def _bfs_kernel(head, b_indptr, b_indices, t_indptr, t_indices, n_base, n):
+    """Breadth-first order from ``head`` over the base rows and the tail's, visiting each
+    row's entries in stored order (what scipy's ``breadth_first_order`` does on the
+    explicit CSR, without the copy)."""
+    seen = np.zeros(n, dtype=np.bool_)
+    order = np.empty(n, dtype=np.int64)
+    order[0] = head
+    seen[head] = True
+    end = 1
+    i = 0
+    while i < end:
+        u = order[i]
+        i += 1
+        if u < n_base:
+            for j in range(b_indptr[u], b_indptr[u + 1]):
+                v = b_indices[j]
+                if not seen[v]:
+                    seen[v] = True
+                    order[end] = v
+                    end += 1
+        else:
+            for j in range(t_indptr[u - n_base], t_indptr[u - n_base + 1]):
+                v = t_indices[j]
+                if not seen[v]:
+                    seen[v] = True
+                    order[end] = v
+                    end += 1
+    return order[:end]
+
+
+if numba is not None:
+    _bfs_kernel = numba.njit(cache=True, nogil=True)(_bfs_kernel)
+
+
+def breadth_first_order(query: JoinedQuery, source: int) -> np.ndarray:
+    """The nodes reachable from ``source``, in the breadth-first order of
+    ``scipy.sparse.csgraph.breadth_first_order(query.adjacency, source)``, read off the
+    base CSR and the tail in place (no copy of the base graph: a retried query's
+    diagnosis would otherwise hold two of it), shape (r,), int64."""
+    return _bfs_kernel(
+        int(source),
+        query.base.indptr,
+        query.base.indices,
+        query.tail_indptr,
+        query.tail_indices,
+        query.n_base,
+        query.n_nodes,
+    )
+
+
 #: Stand-ins for the factored heuristic of a query without a base part (all nodes "tail").
 _NO_BASE = {
     "h_orient": np.zeros(1),
