@@ -1,4 +1,5 @@
-"""The packaging tier: colcon, Docker files, the imports of the core and of probe_common.
+"""The packaging tier: colcon, Docker files, the imports of the core and of probe_common,
+what modules load in a fresh interpreter.
 
 Its tests are marked ``packaging`` and ``slow`` here (:func:`helpers.tiers.mark_tier`).
 """

@@ -118,27 +118,3 @@ def test_units_and_body_options(tmp_path):
     assert args.units == "mm" and args.body == 2
     with pytest.raises(SystemExit):
         plan_cli.build_parser().parse_args(["--object", "x.stl", "--goal", GOAL, "--units", "ft"])
-
-
-def test_help_and_argument_errors_load_no_planning_stack():
-    """`probe-plan --help` (and a bad argument) answer before numpy's heavy neighbours are
-    imported: the parser needs only light modules (docs/benchmarks.md, "CLI")."""
-    import subprocess
-    import sys
-
-    heavy = ("trimesh", "scipy", "numba", "shapely", "osqp", "manifold3d")
-    code = (
-        "import sys\n"
-        "from probe_planner.cli.plan import build_parser\n"
-        "p = build_parser()\n"
-        "p.format_help()\n"
-        "try:\n"
-        "    p.parse_args(['--object', 'cam', '--goal', '1,2'])\n"
-        "except SystemExit:\n"
-        "    pass\n"
-        f"print(','.join(m for m in {heavy!r} if m in sys.modules))\n"
-    )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
-    )
-    assert out.stdout.strip() == "", f"--help imported {out.stdout.strip()}"

@@ -8,9 +8,6 @@ piecewise-constant accelerations and an integral lower bound (time-optimality), 
 from __future__ import annotations
 
 import dataclasses
-import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -524,20 +521,6 @@ def test_probe_quaternion_takes_z_to_the_axis():
         q = probe_quaternion_from_axis(axis)
         assert np.isclose(np.linalg.norm(q), 1.0)
         assert np.allclose(Rotation.from_quat(q).apply([0.0, 0.0, 1.0]), axis, atol=1e-12)
-
-
-def test_core_modules_import_no_ros():
-    code = (
-        "import sys, json\n"
-        "import probe_driver.stages, probe_driver.profiles, probe_driver.plan_records\n"
-        "import probe_driver.segments, probe_driver.trajectory\n"
-        "import probe_driver.validation, probe_driver_sim.driver\n"
-        "import probe_driver_sim.config, probe_driver_sim.synthetic\n"
-        "print(json.dumps(sorted(m for m in sys.modules if m.startswith(('rclpy', 'rosidl'))"
-        " or m.endswith('_msgs') or '_msgs.' in m)))\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert json.loads(out.stdout) == []
 
 
 def test_plan_deliveries_drop_repeats_forget_refusals_and_the_oldest():
