@@ -589,12 +589,8 @@ class Planner:
             refine = k > self.connect_k and self.patch_k > 0
         check = check_join
 
-        # Temporary layers: the start (layer 0), then the patch orientations.
-        temp_q = np.concatenate([q_s[None], self._patch(q_s, q_g)]) if refine else q_s[None]
-        temp_R = Rotation.from_quat(temp_q).as_matrix()
-        R_g = Rotation.from_quat(q_g).as_matrix()
-        layers = [self._layer(q) for q in temp_q]
-        start_rows = layers[0][0]
+        start_layer = self._layer(q_s)
+        start_rows = start_layer[0]
         held_row = -1  # an ineligible grasp in hand, re-grasped by first gaits
         if request.start_grasp is not None:
             row = int(cat.find(np.array([request.start_grasp]))[0])
@@ -611,6 +607,12 @@ class Planner:
             source_rows = start_rows
         if len(start_rows) == 0:
             raise NoPathError("no grasp is eligible at the start orientation")
+        # Temporary layers: the start (layer 0), then the patch orientations (made only
+        # once the start is known to have a grasp).
+        temp_q = np.concatenate([q_s[None], self._patch(q_s, q_g)]) if refine else q_s[None]
+        temp_R = Rotation.from_quat(temp_q).as_matrix()
+        R_g = Rotation.from_quat(q_g).as_matrix()
+        layers = [start_layer, *(self._layer(q) for q in temp_q[1:])]
         T = len(temp_q)
         temp_rows = [rows for rows, _ in layers]
         sizes = np.array([len(r) for r in temp_rows])
