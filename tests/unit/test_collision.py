@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 import pytest
+import scipy.sparse
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
@@ -160,11 +161,11 @@ def _pyramid_facets(axis, half_angle, sides):
     return -math.sin(half_angle) * axis[None] + math.cos(half_angle) * radial
 
 
-def lp_slack(d, a, b, ha, hb, sides, inscribed):
-    """Largest uniform slack t of a point inside both polyhedral cones (|d| = 1).
+def _slack_constraints(d, a, b, ha, hb, sides, inscribed):
+    """``A [x, t] <= rhs`` of a point x inside both polyhedral cones with slack t (|d| = 1).
 
-    t > 0: the pyramids' interiors intersect; t < 0: they are disjoint. The inscribed
-    pyramid of half-angle φ is the circumscribed one of tan φ' = tan φ cos(π/sides).
+    The inscribed pyramid of half-angle φ is the circumscribed one of
+    tan φ' = tan φ cos(π/sides). Returns A, shape (2·sides, 4), and rhs, shape (2·sides,).
     """
     if inscribed:
         ha = math.atan(math.tan(ha) * math.cos(math.pi / sides))
@@ -172,16 +173,33 @@ def lp_slack(d, a, b, ha, hb, sides, inscribed):
     fa, fb = _pyramid_facets(a, ha, sides), _pyramid_facets(b, hb, sides)
     ones = np.ones((sides, 1))
     A = np.vstack([np.hstack([fa, ones]), np.hstack([fb, ones])])
-    rhs = np.concatenate([np.zeros(sides), fb @ d])
-    res = linprog(
-        [0.0, 0.0, 0.0, -1.0],
-        A_ub=A,
-        b_ub=rhs,
-        bounds=[(None, None)] * 3 + [(None, 1.0)],
-        method="highs",
-    )
-    assert res.status == 0, res.message
-    return res.x[3]
+    return A, np.concatenate([np.zeros(sides), fb @ d])
+
+
+def lp_slacks(d, a, b, ha, hb, sides, inscribed, block=20):
+    """Largest uniform slack t of a point inside both polyhedral cones, for each row (|d| = 1).
+
+    t > 0: the pyramids' interiors intersect; t < 0: they are disjoint (t <= 1 bounds it).
+    ``block`` cases are solved as one LP with block-diagonal constraints: the blocks share
+    no variable, so the largest sum of their slacks is where each slack is largest (one
+    solver call per block instead of one per case; the same optima as one LP per case
+    within the solver's tolerances, 3e-9 at most on three seeds' cases, under the 1e-8
+    band the bracket leaves undecided).
+    """
+    out = np.empty(len(d))
+    for start in range(0, len(d), block):
+        rows = range(start, min(start + block, len(d)))
+        parts = [_slack_constraints(d[i], a[i], b[i], ha[i], hb[i], sides, inscribed) for i in rows]
+        res = linprog(
+            np.tile([0.0, 0.0, 0.0, -1.0], len(parts)),
+            A_ub=scipy.sparse.block_diag([A for A, _ in parts], format="csr"),
+            b_ub=np.concatenate([rhs for _, rhs in parts]),
+            bounds=[(None, None), (None, None), (None, None), (None, 1.0)] * len(parts),
+            method="highs",
+        )
+        assert res.status == 0, res.message
+        out[rows.start : rows.stop] = res.x[3::4]
+    return out
 
 
 def test_cones_intersect_never_misses_a_surface_sampled_intersection():
@@ -205,12 +223,8 @@ def test_cones_intersect_is_exact_against_lp_bracket():
     d_unit = d / np.linalg.norm(d, axis=1, keepdims=True)
     ours = cones_intersect(d, a, b, ha, hb)
     sides, certain = 128, 1e-8
-    inner = np.array(
-        [lp_slack(d_unit[i], a[i], b[i], ha[i], hb[i], sides, True) for i in range(len(d))]
-    )
-    outer = np.array(
-        [lp_slack(d_unit[i], a[i], b[i], ha[i], hb[i], sides, False) for i in range(len(d))]
-    )
+    inner = lp_slacks(d_unit, a, b, ha, hb, sides, True)
+    outer = lp_slacks(d_unit, a, b, ha, hb, sides, False)
     hit, free = inner > certain, outer < -certain
     assert not (hit & free).any()
     misses = hit & ~ours
