@@ -256,3 +256,27 @@ def test_breadth_first_order_in_place_equals_scipy_on_the_explicit_graph(seed):
         got = breadth_first_order(q, source)
         assert got.dtype == np.int64
         np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_require_reachable_target_raises_exactly_what_an_exhausted_astar_raises(seed):
+    """The breadth-first pre-check of the retry: NO_PATH with A*'s own message (its count
+    of expanded nodes) when no target is reachable, nothing when one is."""
+    from probe_planner.core.search import require_reachable_target
+
+    rng = np.random.default_rng(seed)
+    q = _joined_query(rng)
+    if seed % 2:  # the tail's edges stay in the tail: the base's targets are unreachable
+        n_tail = q.n_nodes - q.n_base
+        inside = q.n_base + q.tail_indices % n_tail
+        q = type(q)(**{**q.__dict__, "tail_indices": inside.astype(q.tail_indices.dtype)})
+    try:
+        astar(q)
+    except NoPathError as exc:
+        assert "reachable from the start" in str(exc)
+        with pytest.raises(NoPathError) as pre:
+            require_reachable_target(q)
+        assert str(pre.value) == str(exc)
+    else:
+        assert seed % 2 == 0
+        require_reachable_target(q)

@@ -61,7 +61,13 @@ from probe_planner.core.plan import (
     TranslateStep,
 )
 from probe_planner.core.request import PlanRequest
-from probe_planner.core.search import GraphHeuristic, JoinedQuery, SearchWorkspace, astar
+from probe_planner.core.search import (
+    GraphHeuristic,
+    JoinedQuery,
+    SearchWorkspace,
+    astar,
+    require_reachable_target,
+)
 from probe_planner.core.symmetry import Symmetry, detect_symmetry
 
 #: Gait force solutions a planner keeps (each a few hundred bytes).
@@ -961,6 +967,11 @@ class Planner:
         graph too.
         """
         query = self.build_query(request, connect_k=k, check_join=False)
+        if k > self.connect_k:
+            # The retry (the first search found no path) most often finds none either: a
+            # breadth-first search proves it, with A*'s error, for a fraction of an
+            # exhaustive A*; a target it reaches means a path, searched as before.
+            require_reachable_target(query.graph)
         result = astar(query.graph, time_limit=time_limit, workspace=self._workspace)
         path = tuple(result.path) + query.target_tails.get(result.target_index, ())
         if self._path_join_ok(query, path):

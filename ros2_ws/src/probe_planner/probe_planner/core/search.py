@@ -351,10 +351,7 @@ def astar_csgraph(
             break
         reached = int(np.count_nonzero(np.isfinite(dist)))
         if reached == reached_before and not np.isfinite(total[best]):
-            raise NoPathError(
-                f"the goal is not reachable: the {reached} nodes reachable from the start "
-                "include no node that can rotate into the goal"
-            )
+            raise _unreachable(reached)
         if np.isinf(limit):
             raise NoPathError("the goal is not reachable from the start")
         if time_limit is not None and time.perf_counter() - t0 > time_limit:
@@ -502,38 +499,56 @@ if numba is not None:
     _astar_kernel = numba.njit(cache=True, nogil=True)(_astar_kernel)
 
 
-def _bfs_kernel(head, b_indptr, b_indices, t_indptr, t_indices, n_base, n):
-    """Breadth-first order from ``head`` over the base rows and the tail's, visiting each
-    row's entries in stored order (what scipy's ``breadth_first_order`` does on the
-    explicit CSR, without the copy)."""
+def _bfs_kernel(sources, b_indptr, b_indices, t_indptr, t_indices, n_base, n, is_target):
+    """Breadth-first order from ``sources`` over the base rows and the tail's, visiting
+    each row's entries in stored order (what scipy's ``breadth_first_order`` does on the
+    explicit CSR, without the copy). With a non-empty ``is_target`` (bool, shape (n,)),
+    stops at the first target reached. Returns (order, whether a target was reached)."""
     seen = np.zeros(n, dtype=np.bool_)
     order = np.empty(n, dtype=np.int64)
-    order[0] = head
-    seen[head] = True
-    end = 1
+    end = 0
+    stop = len(is_target) > 0
+    for s in sources:
+        if not seen[s]:
+            seen[s] = True
+            order[end] = s
+            end += 1
+            if stop and is_target[s]:
+                return order[:end], True
     i = 0
     while i < end:
         u = order[i]
         i += 1
         if u < n_base:
-            for j in range(b_indptr[u], b_indptr[u + 1]):
-                v = b_indices[j]
-                if not seen[v]:
-                    seen[v] = True
-                    order[end] = v
-                    end += 1
+            lo, hi = b_indptr[u], b_indptr[u + 1]
         else:
-            for j in range(t_indptr[u - n_base], t_indptr[u - n_base + 1]):
-                v = t_indices[j]
-                if not seen[v]:
-                    seen[v] = True
-                    order[end] = v
-                    end += 1
-    return order[:end]
+            lo, hi = t_indptr[u - n_base], t_indptr[u - n_base + 1]
+        for j in range(lo, hi):
+            v = np.int64(b_indices[j]) if u < n_base else np.int64(t_indices[j])
+            if not seen[v]:
+                seen[v] = True
+                order[end] = v
+                end += 1
+                if stop and is_target[v]:
+                    return order[:end], True
+    return order[:end], False
 
 
 if numba is not None:
     _bfs_kernel = numba.njit(cache=True, nogil=True)(_bfs_kernel)
+
+
+def _bfs(query: JoinedQuery, sources: np.ndarray, is_target: np.ndarray):
+    return _bfs_kernel(
+        np.asarray(sources, dtype=np.int64),
+        query.base.indptr,
+        query.base.indices,
+        query.tail_indptr,
+        query.tail_indices,
+        query.n_base,
+        query.n_nodes,
+        is_target,
+    )
 
 
 def breadth_first_order(query: JoinedQuery, source: int) -> np.ndarray:
@@ -541,15 +556,34 @@ def breadth_first_order(query: JoinedQuery, source: int) -> np.ndarray:
     ``scipy.sparse.csgraph.breadth_first_order(query.adjacency, source)``, read off the
     base CSR and the tail in place (no copy of the base graph: a retried query's
     diagnosis would otherwise hold two of it), shape (r,), int64."""
-    return _bfs_kernel(
-        int(source),
-        query.base.indptr,
-        query.base.indices,
-        query.tail_indptr,
-        query.tail_indices,
-        query.n_base,
-        query.n_nodes,
+    return _bfs(query, np.array([source]), np.zeros(0, dtype=np.bool_))[0]
+
+
+def _unreachable(reached: int) -> NoPathError:
+    return NoPathError(
+        f"the goal is not reachable: the {reached} nodes reachable from the start "
+        "include no node that can rotate into the goal"
     )
+
+
+def require_reachable_target(query: JoinedQuery) -> None:
+    """Raise the :class:`NoPathError` :func:`astar` would raise when no target is
+    reachable, by a breadth-first search that stops at the first target reached.
+
+    An exhausted A* expands every node reachable from the sources once (the costs and
+    the heuristic are finite), so its count is the breadth-first search's; a search that
+    reaches a target finds a path. This proves a NO_PATH for a fraction of an exhaustive
+    A* (no heap, no heuristic): the planner asks before its retry's search, which most
+    often fails.
+    """
+    _check_endpoints(query)
+    if numba is None:  # pragma: no cover - the interpreted kernel would be slower than A*
+        return
+    is_target = np.zeros(query.n_nodes, dtype=np.bool_)
+    is_target[query.targets] = True
+    order, found = _bfs(query, query.sources, is_target)
+    if not found:
+        raise _unreachable(len(order))
 
 
 #: Stand-ins for the factored heuristic of a query without a base part (all nodes "tail").
@@ -651,10 +685,7 @@ def astar(
         terminal[query.targets] = np.inf
     elapsed = time.perf_counter() - t0
     if len(path) == 0 or not np.isfinite(best):
-        raise NoPathError(
-            f"the goal is not reachable: the {expanded} nodes reachable from the start "
-            "include no node that can rotate into the goal"
-        )
+        raise _unreachable(expanded)
     if time_limit is not None and elapsed > time_limit:
         raise PlanningTimeoutError(
             f"search took {elapsed:.3g} s, over its time limit of {time_limit:.3g} s"
