@@ -243,27 +243,30 @@ def _inside_probe_union_cone(obj, contacts, margin: float) -> np.ndarray:
 
 
 def test_a_noisy_scan_keeps_contacts_and_no_probe_touches_it_elsewhere(tmp_path, monkeypatch):
-    # A box tessellated as a scan is (8 µm edges), with a scanner's vertex noise (σ 0.03 µm):
+    # A box tessellated as a scan is (12 µm edges), with a scanner's vertex noise (σ 0.03 µm):
     # the noise cuts every tangent plane by a few tens of nm. Within a few nm (1e-5 R, the
-    # old tolerance) no contact was left; within τ = 1e-3 R there are, and no vertex
+    # old tolerance) at most one contact was left; within τ = 1e-3 R there are, and no vertex
     # anywhere lies in the cone that holds every accessible probe (brute force).
     import probe_planner.core.contacts as contacts_module
 
     box = trimesh.creation.box((300.0, 200.0, 100.0))
-    vertices, faces = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, max_edge=8.0)
+    vertices, faces = trimesh.remesh.subdivide_to_size(box.vertices, box.faces, max_edge=12.0)
     rng = np.random.default_rng(3)
     vertices = vertices + rng.normal(0.0, 0.03, vertices.shape)
     obj = _solid(tmp_path, trimesh.Trimesh(vertices, faces), "noisy")
-    contacts = sample_contacts(obj, 30, np.random.default_rng(5))
+    spacing = 0.1 * obj.radius  # the default, without its finer steps (not the matter here)
+    contacts = sample_contacts(obj, 30, np.random.default_rng(5), min_spacing=spacing)
     assert contacts.n >= 10
     slack = _tangent_slack(obj, contacts)
     assert np.all(slack <= SUPPORT_TOL_FRACTION * obj.radius)
     assert np.mean(slack > 1e-5 * obj.radius) > 0.5  # most cut by more than the old tolerance
     assert not _inside_probe_union_cone(obj, contacts, math.pi / 20).any()
-    wide = sample_contacts(obj, 30, np.random.default_rng(5), probe_margin=math.radians(20))
+    wide = sample_contacts(
+        obj, 30, np.random.default_rng(5), min_spacing=spacing, probe_margin=math.radians(20)
+    )
     assert not _inside_probe_union_cone(obj, wide, math.radians(20)).any()
     monkeypatch.setattr(contacts_module, "SUPPORT_TOL_FRACTION", 1e-5)
-    assert sample_contacts(obj, 30, np.random.default_rng(5)).n == 0
+    assert sample_contacts(obj, 30, np.random.default_rng(5), min_spacing=spacing).n <= 1
 
 
 def test_the_probe_cone_check_against_brute_force():

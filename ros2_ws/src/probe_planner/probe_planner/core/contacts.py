@@ -669,6 +669,7 @@ def _candidates(
     face_normals = np.asarray(mesh.face_normals)
     face_area = np.asarray(mesh.area_faces)
     pts, nrm, fcs, reg = [], [], [], []
+    edges = _SegmentIndex(regions.clearance_edges)
     n_regions = len(regions.region_area)
     usable = np.zeros(n_regions)
     for r, faces in enumerate(_group_lists(regions.face_region, n_regions)):
@@ -684,7 +685,7 @@ def _candidates(
                     regions.region_offset[r],
                     spacing / refine,
                 )
-                keep = _far_from_segments(p, regions.clearance_edges, clear_r)
+                keep = edges.far(p, clear_r)
                 if keep.any():
                     break
             n = np.broadcast_to(regions.region_normal[r], p.shape)
@@ -700,7 +701,7 @@ def _candidates(
             p, f = _random_on_faces(tri[faces], area, k, rng)
             n = face_normals[faces[f]]
             cell = area.sum() / k
-            keep = _far_from_segments(p, regions.clearance_edges, clear_r)
+            keep = edges.far(p, clear_r)
         if cones is not None and keep.any():
             keep[keep] = cones.clear(p[keep], n[keep])
         usable[r] = cell * np.count_nonzero(keep)
@@ -883,34 +884,50 @@ def _random_on_faces(
     return np.einsum("kj,kjd->kd", w, tri[face]), face
 
 
-def _far_from_segments(points: np.ndarray, segments: np.ndarray, clearance: float) -> np.ndarray:
-    """Mask (m,) of points at distance ≥ ``clearance`` from every segment (e, 2, 3)."""
-    keep = np.ones(len(points), dtype=bool)
-    if clearance <= 0 or len(segments) == 0 or len(points) == 0:
-        return keep
-    # Cut long segments into pieces no longer than the clearance, so a k-d tree on piece
-    # midpoints finds every piece that can be within reach of a point.
-    a, b = segments[:, 0], segments[:, 1]
-    length = np.linalg.norm(b - a, axis=1)
-    pieces = np.maximum(1, np.ceil(length / clearance).astype(int))
-    seg = np.repeat(np.arange(len(segments)), pieces)
-    first = np.cumsum(pieces) - pieces
-    t0 = (np.arange(len(seg)) - np.repeat(first, pieces)) / np.repeat(pieces, pieces)
-    t1 = t0 + 1.0 / np.repeat(pieces, pieces)
-    pa = a[seg] + t0[:, None] * (b - a)[seg]
-    pb = a[seg] + t1[:, None] * (b - a)[seg]
-    half = 0.5 * np.linalg.norm(pb - pa, axis=1).max()
-    tree = cKDTree(0.5 * (pa + pb))
-    near = tree.query_ball_point(points, r=clearance + half)
-    lens = np.fromiter((len(x) for x in near), dtype=np.int64, count=len(near))
-    if lens.sum() == 0:
-        return keep
-    pi = np.repeat(np.arange(len(points)), lens)
-    si = np.concatenate([np.asarray(x, dtype=np.int64) for x in near if len(x)])
-    d = _point_segment_distance(points[pi], pa[si], pb[si])
-    too_close = np.zeros(len(points), dtype=bool)
-    np.logical_or.at(too_close, pi, d < clearance)
-    return ~too_close
+class _SegmentIndex:
+    """Which points keep a clearance from a set of segments (e, 2, 3) [µm].
+
+    Segments are cut into pieces no longer than the clearance, so a k-d tree on piece
+    midpoints finds every piece within reach of a point. The pieces and the tree are built
+    once per clearance value and reused for every region (a noisy scan has hundreds of
+    regions and thousands of clearance edges: rebuilding them per region cost seconds).
+    """
+
+    def __init__(self, segments: np.ndarray) -> None:
+        self._segments = segments
+        self._by_clearance: dict[float, tuple] = {}
+
+    def _index(self, clearance: float) -> tuple:
+        if clearance not in self._by_clearance:
+            a, b = self._segments[:, 0], self._segments[:, 1]
+            length = np.linalg.norm(b - a, axis=1)
+            pieces = np.maximum(1, np.ceil(length / clearance).astype(int))
+            seg = np.repeat(np.arange(len(self._segments)), pieces)
+            first = np.cumsum(pieces) - pieces
+            t0 = (np.arange(len(seg)) - np.repeat(first, pieces)) / np.repeat(pieces, pieces)
+            t1 = t0 + 1.0 / np.repeat(pieces, pieces)
+            pa = a[seg] + t0[:, None] * (b - a)[seg]
+            pb = a[seg] + t1[:, None] * (b - a)[seg]
+            half = 0.5 * np.linalg.norm(pb - pa, axis=1).max()
+            self._by_clearance[clearance] = (pa, pb, half, cKDTree(0.5 * (pa + pb)))
+        return self._by_clearance[clearance]
+
+    def far(self, points: np.ndarray, clearance: float) -> np.ndarray:
+        """Mask (m,) of points at distance ≥ ``clearance`` from every segment."""
+        keep = np.ones(len(points), dtype=bool)
+        if clearance <= 0 or len(self._segments) == 0 or len(points) == 0:
+            return keep
+        pa, pb, half, tree = self._index(float(clearance))
+        near = tree.query_ball_point(points, r=clearance + half)
+        lens = np.fromiter((len(x) for x in near), dtype=np.int64, count=len(near))
+        if lens.sum() == 0:
+            return keep
+        pi = np.repeat(np.arange(len(points)), lens)
+        si = np.fromiter((i for x in near for i in x), dtype=np.int64, count=int(lens.sum()))
+        d = _point_segment_distance(points[pi], pa[si], pb[si])
+        too_close = np.zeros(len(points), dtype=bool)
+        np.logical_or.at(too_close, pi, d < clearance)
+        return ~too_close
 
 
 def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
