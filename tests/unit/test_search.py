@@ -1,5 +1,7 @@
 """A* (reduced-cost Dijkstra with a limit) against plain Dijkstra and networkx."""
 
+import itertools
+
 import networkx as nx
 import numpy as np
 import pytest
@@ -280,3 +282,29 @@ def test_require_reachable_target_raises_exactly_what_an_exhausted_astar_raises(
     else:
         assert seed % 2 == 0
         require_reachable_target(q)
+
+
+def test_the_time_limit_spares_the_call_that_compiles_the_kernel(monkeypatch):
+    # The first search of an install compiles the kernel for seconds: no TIMEOUT for that.
+    from probe_planner.core import errors, search
+
+    query = _random_query(np.random.default_rng(4))
+    kernel = search._astar_kernel
+    clock = itertools.count(0.0, 30.0)  # every reading 30 s later: a search "takes" 30 s
+    monkeypatch.setattr(search.time, "perf_counter", lambda: next(clock))
+
+    class Compiling:
+        """The kernel, with a signature added by its first call (as numba's compile)."""
+
+        def __init__(self) -> None:
+            self.signatures: list[str] = []
+
+        def __call__(self, *args):
+            if not self.signatures:
+                self.signatures.append("compiled")
+            return kernel(*args)
+
+    monkeypatch.setattr(search, "_astar_kernel", Compiling())
+    assert search.astar(query, time_limit=10.0).cost > 0  # compiled in this call
+    with pytest.raises(errors.PlanningTimeoutError, match="over its time limit of 10 s"):
+        search.astar(query, time_limit=10.0)  # compiled before: the limit holds

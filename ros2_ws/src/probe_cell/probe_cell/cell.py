@@ -313,10 +313,15 @@ def _reorient(args, client_node, status: dict, stop: _Stop) -> int:
     res = result_future.result().result
     status["outcome"] = ("succeeded", "") if res.success else ("failed", res.reason)
     status["measured_error"] = res.final_error
+    # final_error < 0: nothing was measured (the action's convention for "none").
+    measured = (
+        f"measured error {math.degrees(res.final_error):.2f}°"
+        if res.final_error >= 0
+        else "no measured error"
+    )
     _log(
         f"executive: {'succeeded' if res.success else 'failed'} after {res.replans} replans, "
-        f"measured error {math.degrees(res.final_error):.2f}°"
-        + (f" ({res.reason})" if res.reason else "")
+        f"{measured}" + (f" ({res.reason})" if res.reason else "")
     )
     return 0 if res.success else 1
 

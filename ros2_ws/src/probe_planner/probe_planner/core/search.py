@@ -653,7 +653,7 @@ def astar(
         heuristic); a :class:`QueryGraph` through its explicit arrays.
     time_limit : float, optional
         [s]; checked when the search ends (a search on our graphs takes milliseconds and
-        is bounded by the graph size).
+        is bounded by the graph size), except on the call that compiled the kernel.
     workspace : SearchWorkspace, optional
         Reusable per-node arrays (the planner keeps one); without it they are allocated.
 
@@ -667,6 +667,10 @@ def astar(
     if numba is None:  # pragma: no cover
         return astar_csgraph(query, time_limit, workspace)
     t0 = time.perf_counter()
+    # The first search of an install compiles the kernel (seconds; numba caches the machine
+    # code beside the module, so once per install and per change of this module): that is
+    # not search time, and a cold demo must not end in TIMEOUT for it.
+    compiled_before = len(_astar_kernel.signatures)
     _check_endpoints(query)
     g, pred, closed, terminal = (workspace or SearchWorkspace()).node_state(query.n_nodes)
     # Several targets may be one node (reached from two orientations): keep the cheapest.
@@ -686,7 +690,8 @@ def astar(
     elapsed = time.perf_counter() - t0
     if len(path) == 0 or not np.isfinite(best):
         raise _unreachable(expanded)
-    if time_limit is not None and elapsed > time_limit:
+    compiled_now = len(_astar_kernel.signatures) > compiled_before
+    if time_limit is not None and elapsed > time_limit and not compiled_now:
         raise PlanningTimeoutError(
             f"search took {elapsed:.3g} s, over its time limit of {time_limit:.3g} s"
         )
