@@ -538,7 +538,9 @@ class Planner:
             shape=(n_p + 1, n_p + 1),
         )
         ctg, pred = dijkstra(rev, directed=True, indices=goal, return_predecessors=True)
-        ids, costs, entries = [], [], []
+        # The rotations from each goal layer's nearest samples into it, of the grasps that
+        # reach the goal from there: every layer's in one batch (one check), in layer order.
+        pair_layer, pair_o, rows_to = [], [], []
         for j in goal_layers:
             rows_j = temp_rows[j]
             if len(rows_j) == 0:
@@ -547,21 +549,22 @@ class Planner:
             if not np.isfinite(here).any():
                 continue
             useful = rows_j[np.isfinite(here)]
-            k = len(near[j])
-            e, rows, angles = self._joins(
-                self.oset.matrices[near[j]],
-                np.broadcast_to(temp_R[j], (k, 3, 3)),
-                [self._grasps_at(int(o)) for o in near[j]],
-                [useful] * k,
-                check,
-            )
-            entry = temp_id(np.full(len(e), j), rows)
-            ids.append(g.node_id(near[j][e], rows))
-            costs.append(angles[e] + ctg[entry - lo])
-            entries.append(entry - lo)
-        if not ids:
+            pair_layer.append(np.full(len(near[j]), j, dtype=np.int64))
+            pair_o.append(near[j])
+            rows_to += [useful] * len(near[j])
+        if not pair_o:
             return np.zeros(0, np.int64), np.zeros(0), (np.zeros(0, np.int64), pred, lo, goal)
-        return np.concatenate(ids), np.concatenate(costs), (np.concatenate(entries), pred, lo, goal)
+        pair_layer, pair_o = np.concatenate(pair_layer), np.concatenate(pair_o)
+        e, rows, angles = self._joins(
+            self.oset.matrices[pair_o],
+            temp_R[pair_layer],
+            [self._grasps_at(int(o)) for o in pair_o],
+            rows_to,
+            check,
+        )
+        entry = temp_id(pair_layer[e], rows)
+        ids = g.node_id(pair_o[e], rows)
+        return ids, angles[e] + ctg[entry - lo], (entry - lo, pred, lo, goal)
 
     def build_query(
         self,
