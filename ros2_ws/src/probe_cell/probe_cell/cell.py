@@ -67,6 +67,7 @@ from probe_common.ros.interfaces import (
     TOPIC_QOS,
     absolute,
 )
+from probe_common.ros.node_runner import freeze_heap
 from probe_common.stamps import ns_from_stamp
 from probe_planner.cli.args import ArgumentParser, quaternion_arg
 
@@ -559,6 +560,7 @@ def main(argv: list[str] | None = None) -> int:
                 bring_up = _bring_up(client_node, driver, stop)
                 if bring_up:
                     return bring_up
+                freeze_heap()  # this process holds its nodes until it exits
                 if recorder.sim_time:
                     _wait_for_clock([planner, rec_node], stop)
                 if args.closed_loop:

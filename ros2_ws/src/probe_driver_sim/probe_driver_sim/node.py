@@ -47,7 +47,6 @@ object and no plan, its status message saying so (see docs/robustness.md, "Fault
 from __future__ import annotations
 
 import argparse
-import gc
 import os
 import sys
 import threading
@@ -80,7 +79,7 @@ from probe_common.ros.interfaces import (
     TIP_POSES_TOPIC,
     TOPIC_QOS,
 )
-from probe_common.ros.node_runner import spin_node, split_ros_args
+from probe_common.ros.node_runner import freeze_heap, spin_node, split_ros_args
 from probe_common.ros.parameters import ParameterSpec, declare_parameters
 from probe_common.rotations import probe_quaternion_from_axis
 from probe_common.stamps import ns_from_stamp, sec_nanosec_from_ns
@@ -731,14 +730,7 @@ def main(args=None) -> int:
 
     def make_node() -> DriverSimNode:
         node = DriverSimNode(autostart=opts.autostart)
-        # This process holds one driver for its life, and everything loaded so far (rclpy,
-        # numpy, scipy...) lives as long: out of the collector's sight, a full collection
-        # (triggered by the many records a checked plan brings back) no longer walks it
-        # while holding the GIL. Only here: frozen objects are never collected, so freezing
-        # in the node itself made every driver of a process immortal (tests, probe-cell), its
-        # DDS participant too; with enough of those leaked, a participant created later got
-        # an id outside the localhost discovery range and nobody discovered it.
-        gc.freeze()
+        freeze_heap()  # this process holds the driver until it exits
         return node
 
     return spin_node(

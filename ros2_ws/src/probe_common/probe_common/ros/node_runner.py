@@ -2,11 +2,13 @@
 
 :func:`split_ros_args` separates a command line's own arguments from the ``--ros-args``
 tail; :func:`spin_node` runs one node until Ctrl-C / shutdown with the cell's DDS
-defaults, turning a configuration error into a one-line message and exit status 2.
+defaults, turning a configuration error into a one-line message and exit status 2;
+:func:`freeze_heap` hides a long-lived process's start-up heap from the collector.
 """
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable, Sequence
 
@@ -16,7 +18,24 @@ from rclpy.node import Node
 
 from probe_common.ros.dds import apply_dds_defaults
 
-__all__ = ["spin_node", "split_ros_args"]
+__all__ = ["freeze_heap", "spin_node", "split_ros_args"]
+
+
+def freeze_heap() -> None:
+    """Move every object alive now out of the garbage collector's sight (``gc.freeze``).
+
+    A node process keeps what it loaded at start-up (rclpy, numpy, scipy, trimesh, its
+    nodes) for its whole life. Left in the collector's generations, a full collection
+    (triggered by the many small records a checked plan brings back) walks all of it while
+    holding the GIL: 50-60 ms in the one-process cell, which the driver's control loop
+    shows as a stall of 5-6 periods on ``/diagnostics``. Call it only where the process
+    holds its nodes until it exits (a console script, ``probe-cell``): frozen objects are
+    never collected, so a freeze inside a node's own code made every driver of a test
+    process immortal, its DDS participant too (after enough of them, a participant
+    created later was not discovered).
+    """
+    gc.collect()
+    gc.freeze()
 
 
 def split_ros_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
