@@ -379,16 +379,17 @@ class Planner:
     def _layer(self, quat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eligible catalogue rows at an orientation, and its separation table (1, 6, n, n)
         (read-only arrays; kept for the rest of a :meth:`plan` call, see :attr:`_memo`)."""
+        memo = self._memo  # read once: plan() may end (and drop it) in another thread
         key = ("layer", np.asarray(quat, dtype=float).tobytes())
-        if self._memo is not None and key in self._memo:
-            return self._memo[key]
+        if memo is not None and key in memo:
+            return memo[key]
         R = Rotation.from_quat(quat).as_matrix()[None]
         acc = eligibility.accessible_contacts(self.cell, R)
         free = eligibility.cones_free_static(self.cell, R, acc)
         rows = np.flatnonzero(eligibility.eligible_grasps(self.cell, self.catalogue, acc, free)[0])
         rows.flags.writeable = free.flags.writeable = False
-        if self._memo is not None:
-            self._memo[key] = rows, free
+        if memo is not None:
+            memo[key] = rows, free
         return rows, free
 
     def _nearest(self, q: np.ndarray, k: int) -> np.ndarray:
@@ -397,13 +398,14 @@ class Planner:
         rest of a :meth:`plan` call (the retry and the diagnosis ask again, for other k)."""
         k_memo = max(self.connect_k, self.connect_k_retry, self.patch_k, 1)
         k_memo = min(k_memo, self.oset.n_orientations)
-        if self._memo is None or k > k_memo:
+        memo = self._memo
+        if memo is None or k > k_memo:
             return nearest_orientations(q, self.oset.quaternions, k)[0]
         key = ("nearest", np.asarray(q, dtype=float).tobytes())
-        if key not in self._memo:
+        if key not in memo:
             # The k nearest are the first k of the stable order: one order serves every k.
-            self._memo[key] = nearest_orientations(q, self.oset.quaternions, k_memo)[0]
-        return self._memo[key][:k]
+            memo[key] = nearest_orientations(q, self.oset.quaternions, k_memo)[0]
+        return memo[key][:k]
 
     def explain_grasp(self, grasp: tuple[int, ...], quat: np.ndarray) -> str:
         """Why a grasp is not eligible at an orientation (empty string if it is)."""
