@@ -503,22 +503,22 @@ def _bfs_kernel(sources, b_indptr, b_indices, t_indptr, t_indices, n_base, n, is
     """Breadth-first order from ``sources`` over the base rows and the tail's, visiting
     each row's entries in stored order (what scipy's ``breadth_first_order`` does on the
     explicit CSR, without the copy). With a non-empty ``is_target`` (bool, shape (n,)),
-    stops at the first target reached. Returns (order, whether a target was reached)."""
+    stops at the first target dequeued. Returns (order, whether a target was reached)."""
     seen = np.zeros(n, dtype=np.bool_)
     order = np.empty(n, dtype=np.int64)
     end = 0
-    stop = len(is_target) > 0
     for s in sources:
         if not seen[s]:
             seen[s] = True
             order[end] = s
             end += 1
-            if stop and is_target[s]:
-                return order[:end], True
+    stop = len(is_target) > 0
     i = 0
     while i < end:
         u = order[i]
         i += 1
+        if stop and is_target[u]:
+            return order[:end], True
         if u < n_base:
             lo, hi = b_indptr[u], b_indptr[u + 1]
         else:
@@ -529,8 +529,6 @@ def _bfs_kernel(sources, b_indptr, b_indices, t_indptr, t_indices, n_base, n, is
                 seen[v] = True
                 order[end] = v
                 end += 1
-                if stop and is_target[v]:
-                    return order[:end], True
     return order[:end], False
 
 
