@@ -1,4 +1,8 @@
-"""The unit tier: its markers (the cam planner and its plan are the root conftest's)."""
+"""The unit tier: its markers.
+
+No unit test builds a planner: the cam planner and its plan (the root conftest's) serve
+the integration and e2e tiers.
+"""
 
 from __future__ import annotations
 

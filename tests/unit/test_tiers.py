@@ -38,3 +38,14 @@ def test_every_package_with_unit_tests_runs_them_under_colcon_test():
         setup = (src / package / "setup.py").read_text()
         assert 'tests_require=["pytest"]' in setup, f"colcon test skips {package} without it"
         assert all(path.is_file() for path in unit_test_paths(package))
+
+
+def test_no_unit_test_builds_a_planner():
+    """The unit tier stays under a minute (docs/testing.md): planners and their plans are
+    the integration tier's (real graphs), never a unit test's."""
+    for path in sorted((TESTS / "unit").glob("test_*.py")):
+        if path.name == Path(__file__).name:
+            continue
+        text = path.read_text()
+        for word in ("Planner(", "cam_planner", "cam_driver_plan"):
+            assert word not in text, f"{path.name} uses {word}: it belongs in tests/integration"
