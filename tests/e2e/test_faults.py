@@ -253,7 +253,10 @@ def test_driver_killed_mid_plan_restarts_idle_where_it_was(
         30,
         "plan-b to finish",
     )
-    assert not [s for s in statuses if s.plan_id == "plan-b" and s.state not in (1, 2)]
+    # received (IDLE, "received: checking it"), then executing and succeeded: nothing else
+    received = "plan 'plan-b' received: checking it"
+    own = [s for s in statuses if s.plan_id == "plan-b"]
+    assert not [s for s in own if s.state not in (1, 2) and (s.state, s.message) != (0, received)]
     # The approach starts from the restored tips: the first moving sample is no farther
     # from them than the speed limit allows since the last still one (no jump, by the
     # driver's own clock, so a late delivery here cannot fail it).
