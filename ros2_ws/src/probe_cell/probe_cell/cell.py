@@ -457,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
     executors: list[SingleThreadedExecutor] = []
     spinners: list[threading.Thread] = []
     spin_stop = threading.Event()
+    recorder_stop = threading.Event()  # the recorder's executor: stopped first (below)
     nodes = []
     status = {"state": None, "last": None}
     done = threading.Event()
@@ -543,10 +544,19 @@ def main(argv: list[str] | None = None) -> int:
         )
         client_node.create_subscription(PoseStamped, OBJECT_POSE_TOPIC, on_truth, TOPIC_QOS)
         cancel_pub = client_node.create_publisher(Empty, CANCEL_TOPIC, TOPIC_QOS)
+        # The recorder's executor stops before the recorder closes: close() destroys the
+        # recorder's subscriptions and its /diagnostics publisher, and an executor still
+        # waiting on them in its thread fails ("cannot use Destroyable because destruction
+        # was requested", seen in a fresh-clone run).
         spinners = [
-            threading.Thread(target=_spin_until, args=(ex, spin_stop), daemon=True)
-            for ex in executors
+            threading.Thread(
+                target=_spin_until,
+                args=(ex, recorder_stop if n is rec_node else spin_stop),
+                daemon=True,
+            )
+            for n, ex in zip(nodes, executors, strict=True)
         ]
+        recorder_spinner = spinners[nodes.index(rec_node)]
         with open(mcap_path, "wb") as fh:
             recorder = McapRecorder(
                 rec_node,
@@ -577,6 +587,9 @@ def main(argv: list[str] | None = None) -> int:
                     if status["state"] == "running":
                         done.wait(2.0)  # the driver's CANCELLED status
                 _wait_recorded(recorder, scene, status)
+                recorder_stop.set()
+                if recorder_spinner.ident is not None:
+                    recorder_spinner.join(timeout=2.0)
                 # On every path, so that even a failed or interrupted run leaves a
                 # complete MCAP file.
                 counts = recorder.close()
@@ -612,6 +625,7 @@ def main(argv: list[str] | None = None) -> int:
         # after at most one 0.1 s wait), then shut the executors; the context's shutdown
         # then wakes any thread still waiting.
         spin_stop.set()
+        recorder_stop.set()
         for t in spinners:
             if t.ident is not None:
                 t.join(timeout=2.0)
