@@ -17,7 +17,14 @@ from probe_common.execution import ExecutionPhase, ExecutionState
 from probe_driver.plan_records import DriverPlan
 from probe_driver.trajectory import Trajectory
 
-__all__ = ["DriverStatus", "PlanDeliveries", "rejected_status", "running_status", "step_label"]
+__all__ = [
+    "DriverStatus",
+    "PlanDeliveries",
+    "received_status",
+    "rejected_status",
+    "running_status",
+    "step_label",
+]
 
 
 @dataclass(frozen=True)
@@ -66,6 +73,14 @@ def running_status(plan: DriverPlan, trajectory: Trajectory, tau: float) -> Driv
         if approach
         else step_label(i, n, plan.steps[i].kind.name.lower()),
         ExecutionPhase.APPROACH if approach else ExecutionPhase.STEP,
+    )
+
+
+def received_status(plan_id: str) -> DriverStatus:
+    """The ``IDLE`` status that names a plan received and being checked (nothing moves
+    yet): ``plan 'x' received: checking it``. It tells the sender the plan arrived."""
+    return DriverStatus(
+        ExecutionState.IDLE, plan_id, message=f"plan {plan_id!r} received: checking it"
     )
 
 

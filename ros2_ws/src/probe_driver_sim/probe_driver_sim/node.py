@@ -97,7 +97,7 @@ from probe_driver.errors import DriverConfigError
 from probe_driver.joint_trajectory import JointPoints, JointPointsFollower
 from probe_driver.segments import sample_from
 from probe_driver.stages import home_tips_world
-from probe_driver.status import DriverStatus, PlanDeliveries
+from probe_driver.status import PlanDeliveries, received_status
 from probe_driver_sim.config import DriverSettings, load_driver_settings, load_stages
 from probe_driver_sim.conversions import disturbance_msg_from_event
 from probe_driver_sim.disturbances import Disturbances
@@ -536,29 +536,21 @@ class DriverSimNode(LifecycleNode):
             )
             return
         with self._check_lock:
-            busy = self._checking[0] if self._checking is not None else None
-            if busy is None and not self.driver.executing:
-                state = self.driver.state
-                future = self._checker.submit(self._check, data, state)
-                self._checking = (plan_id, future)
-                checking = True
+            if self._checking is not None:
+                refused = f"plan {self._checking[0]!r} is being checked"
+            elif self.driver.executing:  # the running plan goes on, untouched
+                refused = f"plan {self.driver.status.plan_id!r} is executing"
             else:
-                checking = False
-        if checking:
-            # Received: say so at once, naming the plan (the executive stops sending it
-            # again; the check takes a while for a long plan).
-            stamp, _ = self._now()
-            self._publish_status(
-                DriverStatus(
-                    ExecutionState.IDLE, plan_id, message=f"plan {plan_id!r} received: checking it"
-                ),
-                stamp,
-            )
+                future = self._checker.submit(self._check, data, self.driver.state)
+                self._checking = (plan_id, future)
+                refused = ""
+        if refused:
+            self._reject_now(plan_id, 0, refused)
             return
-        if busy is not None:
-            self._reject_now(plan_id, 0, f"plan {busy!r} is being checked")
-        else:  # executing: the running plan goes on, untouched
-            self._reject_now(plan_id, 0, f"plan {self.driver.status.plan_id!r} is executing")
+        # Received: say so at once, naming the plan (the executive stops sending it again;
+        # the check takes a while for a long plan).
+        stamp, _ = self._now()
+        self._publish_status(received_status(plan_id), stamp)
 
     def _check(self, data: bytes, state) -> tuple[PreparedPlan | None, str, int, str]:
         """Checker thread: read and validate a plan (child process); no driver state changes.

@@ -319,17 +319,16 @@ def _health_runs(rec: RunRecording, warp: TimeWarp) -> dict[str, list]:
     timeline's axis) where each begins, ``level`` (0 OK .. 3 STALE) and ``detail`` (who
     and why, :func:`probe_cell.review.data.health_strip`). Empty lists without
     ``/diagnostics`` in the recording."""
-    n = rec.health_time_s.size
-    detail = rec.health_detail if len(rec.health_detail) == n else ("",) * n
+    level, detail = rec.health_level, rec.health_detail
     keep = [
         i
-        for i in range(n)
-        if i == 0 or (rec.health_level[i], detail[i]) != (rec.health_level[i - 1], detail[i - 1])
+        for i in range(rec.health_time_s.size)
+        if i == 0 or (level[i], detail[i]) != (level[i - 1], detail[i - 1])
     ]
     t = rec.health_time_s[keep]
     return {
         "t": _round(t, 4),
-        "x": _round(warp.to_axis(t), 5) if len(keep) else [],
-        "level": [int(rec.health_level[i]) for i in keep],
+        "x": _round(warp.to_axis(t), 5),
+        "level": [int(level[i]) for i in keep],
         "detail": [detail[i] for i in keep],
     }
