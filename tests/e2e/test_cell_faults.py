@@ -41,9 +41,8 @@ def _start(cell, tmp_path, **executive):
     cell.run("planner")
     cell.run("driver", **executive.pop("driver", {}))
     cell.run("vision")
-    # The recorder before the executive: discovery is per pair of participants, and the
-    # executive's first event (the goal's) is lost when its publisher has not matched the
-    # recorder yet (seen in a fresh-clone run: the recorder started after the executive).
+    # The recorder before the executive, so that it holds the whole goal (an event sent
+    # before the two matched still arrives: the events are transient local).
     recorder = cell.record(tmp_path / "run.mcap", RECORDED)
     cell.run("executive", **executive)
     cell.handshake()

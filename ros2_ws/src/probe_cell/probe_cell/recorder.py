@@ -14,6 +14,12 @@ message gets its channel when the file is closed if it has publishers then (a to
 nobody published has none). The file also holds rosbag2's ``rosbag2`` metadata record
 (``ROS_DISTRO``).
 
+Subscriptions are volatile (compatible with publishers of either durability), except on
+the cell's latched topics (the executive's events, transient local): there the recorder
+subscribes transient local, so an event published before the executive had matched the
+recorder is delivered when it does, and drops what was published before it started (an
+earlier run's events, by their source timestamps).
+
 Run metadata (``probe_cell.run``) is written when recording starts; every plan seen on a
 ``probe_msgs/msg/ManipulationPlan`` topic is also stored as a ``probe_cell.plan`` metadata
 record and a ``plan/<plan_id>.json`` attachment, the moment it arrives (its ``plan_json``,
@@ -73,11 +79,13 @@ from probe_common.ros.interfaces import (
     EXECUTION_STATUS_TOPIC,
     EXECUTIVE_EVENTS_TOPIC,
     JOINT_STATES_TOPIC,
+    LATCHED_TOPICS,
     OBJECT_POSE_MEASURED_TOPIC,
     OBJECT_POSE_TOPIC,
     SCENE_TOPIC,
     TIP_POSES_TOPIC,
     absolute,
+    latched_qos,
     reliable_qos,
 )
 from probe_common.ros.node_runner import split_ros_args
@@ -147,6 +155,22 @@ def recording_qos(depth: int = RECORDING_QOS_DEPTH) -> QoSProfile:
     """Reliable, volatile, keep-last ``depth``: compatible with reliable publishers of
     either durability, and deep enough for kHz bursts while the executor is busy."""
     return reliable_qos(depth)
+
+
+def is_latched(topic: str) -> bool:
+    """True for a cell topic published transient local (its last name in
+    :data:`~probe_common.ros.interfaces.LATCHED_TOPICS`, in any namespace)."""
+    return topic.rsplit("/", 1)[-1] in LATCHED_TOPICS
+
+
+def topic_recording_qos(topic: str, depth: int = RECORDING_QOS_DEPTH) -> QoSProfile:
+    """The recorder's subscription profile for ``topic``: :func:`recording_qos`, transient
+    local for a latched cell topic (:func:`is_latched`), so that what its publisher sent
+    before the two matched is delivered once they do (the recorder keeps only what was
+    published after it started)."""
+    if is_latched(topic):
+        return latched_qos(depth)
+    return recording_qos(depth)
 
 
 def _ns(duration) -> int:
@@ -304,6 +328,7 @@ class McapRecorder:
             compression=compression,
         )
         self._qos = recording_qos(qos_depth)
+        self._latched: set[str] = set()  # subscribed transient local (topic_recording_qos)
         self._group = MutuallyExclusiveCallbackGroup()
         self._subscriptions: dict[str, object] = {}
         self._pending: dict[str, str | None] = {}
@@ -417,8 +442,11 @@ class McapRecorder:
         def on_message(data: bytes, info: dict) -> None:
             self._on_message(topic, cls if is_plan else None, data, info)
 
+        qos = topic_recording_qos(topic, self._qos.depth)
+        if is_latched(topic):
+            self._latched.add(topic)
         self._subscriptions[topic] = self._node.create_subscription(
-            cls, topic, on_message, self._qos, callback_group=self._group, raw=True
+            cls, topic, on_message, qos, callback_group=self._group, raw=True
         )
         self._node.get_logger().info(f"recording {topic} [{schema_name(type_name)}]")
 
@@ -464,6 +492,9 @@ class McapRecorder:
     def _on_message(self, topic: str, plan_cls, data: bytes, info: dict) -> None:
         taken = time.time_ns()
         received = info.get("received_timestamp") or taken
+        source = info.get("source_timestamp") or received
+        if topic in self._latched and source < self._start_ns:
+            return  # a latched topic's history from before this recording started
         with self._lock:
             if self._closed:
                 return
@@ -472,7 +503,7 @@ class McapRecorder:
             )
             self._ensure_channel(topic)
             stamp = header_stamp_ns(data) if self._writer.has_header(topic) else None
-            publish = stamp if stamp is not None else info.get("source_timestamp") or received
+            publish = stamp if stamp is not None else source
             log_time = self._log_time_ns(received, stamp)
             self._last_log_ns = max(self._last_log_ns, log_time)
             self._writer.write(

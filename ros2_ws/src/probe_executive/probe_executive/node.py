@@ -15,7 +15,8 @@ subscriptions and the ``/plan`` answers drive the core on the same executor.
 
 - publishes ``executive_events`` (std_msgs/msg/String, one JSON object per event: a goal
   accepted or rejected, a replan, a goal's end with its outcome and reason), so that a
-  recording holds why a goal ended.
+  recording holds why a goal ended; transient local (``EVENTS_QOS``), so that a recorder
+  matched late still records a goal's first events.
 
 Parameters (:data:`PARAMETERS`, all applied live: the timeouts and ``open_loop`` at once,
 the others from the next goal on; docs/executive.md): ``tolerance_rad``, ``max_replans``,
@@ -49,6 +50,7 @@ from std_msgs.msg import Empty, String
 from probe_common.ros.diagnostics import DiagnosticsPublisher
 from probe_common.ros.interfaces import (
     CANCEL_TOPIC,
+    EVENTS_QOS,
     EXECUTE_TOPIC,
     EXECUTION_STATUS_TOPIC,
     EXECUTIVE_EVENTS_TOPIC,
@@ -181,7 +183,7 @@ class ExecutiveNode(Node):
         values = declare_parameters(
             self, [spec for spec, _ in PARAMETERS.values()], apply=self._apply_parameters
         )
-        self._event_pub = self.create_publisher(String, EXECUTIVE_EVENTS_TOPIC, TOPIC_QOS)
+        self._event_pub = self.create_publisher(String, EXECUTIVE_EVENTS_TOPIC, EVENTS_QOS)
         self._status_sub = self.create_subscription(
             ExecutionStatus, EXECUTION_STATUS_TOPIC, self._on_status, FOLLOWER_QOS
         )

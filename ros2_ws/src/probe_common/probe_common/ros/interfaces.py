@@ -12,7 +12,8 @@ subscriber must never receive a stale one. ``/clock`` is reliable too, so record
 it (rclpy's best-effort clock subscriptions match it as well). A subscriber that follows a
 control-rate stream and must not drop while its executor lags (the executive on
 ``execution_status`` and ``object_pose_measured``, the cell's client) uses
-:data:`FOLLOWER_QOS` (depth 50).
+:data:`FOLLOWER_QOS` (depth 50). The one exception to volatile is the executive's event
+stream (:data:`EVENTS_QOS`, transient local): records of what happened, not commands.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ __all__ = [
     "DEFAULT_CONTROLLER",
     "DIAGNOSTICS_TOPIC",
     "DISTURBANCES_TOPIC",
+    "EVENTS_DEPTH",
+    "EVENTS_QOS",
     "EXECUTE_TOPIC",
     "EXECUTION_STATUS_TOPIC",
     "EXECUTIVE_EVENTS_TOPIC",
@@ -32,6 +35,7 @@ __all__ = [
     "FOLLOWER_QOS_DEPTH",
     "JOINT_STATES_TOPIC",
     "JOINT_TRAJECTORY_TOPIC",
+    "LATCHED_TOPICS",
     "OBJECT_POSE_MEASURED_TOPIC",
     "OBJECT_POSE_TOPIC",
     "PLAN_SERVICE",
@@ -41,6 +45,7 @@ __all__ = [
     "TIP_POSES_TOPIC",
     "TOPIC_QOS",
     "absolute",
+    "latched_qos",
     "reliable_qos",
 ]
 
@@ -110,7 +115,29 @@ def reliable_qos(depth: int) -> QoSProfile:
     )
 
 
+def latched_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last ``depth``, transient local: a subscriber that matches late still
+    receives the last ``depth`` messages (a volatile subscriber is compatible with it)."""
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+
+
 #: The cell's topics (publishers and subscribers).
 TOPIC_QOS = reliable_qos(QOS_DEPTH)
+#: Depth of the event streams' history (:data:`EVENTS_QOS`): a goal's events, many times over.
+EVENTS_DEPTH = 100
+#: The executive's events. Few, and each one matters: transient local so that a recorder
+#: whose subscription the executive has not matched yet when a goal starts (discovery is
+#: asynchronous and per pair of processes: a fresh-clone run lost a goal's first event so)
+#: still receives it once matched. The recorder subscribes to these transient local too
+#: and drops what was published before it started (:data:`LATCHED_TOPICS`).
+EVENTS_QOS = latched_qos(EVENTS_DEPTH)
+#: The relative names of the cell's topics published with :data:`EVENTS_QOS`, in any
+#: namespace.
+LATCHED_TOPICS = frozenset({EXECUTIVE_EVENTS_TOPIC})
 #: A subscriber that follows a control-rate stream (see :data:`FOLLOWER_QOS_DEPTH`).
 FOLLOWER_QOS = reliable_qos(FOLLOWER_QOS_DEPTH)
