@@ -41,7 +41,13 @@ def mark_tier(items, conftest_file: str) -> None:
 #: tier folders, the import graph) are in :data:`REPOSITORY_UNIT_TESTS`, run by pytest only.
 #: ``tests/unit/test_tiers.py`` checks that every unit test file is listed exactly once.
 UNIT_TESTS_BY_PACKAGE: dict[str, tuple[str, ...]] = {
-    "probe_common": ("test_collision", "test_dds_defaults", "test_probes", "test_validators"),
+    "probe_common": (
+        "test_collision",
+        "test_dds_defaults",
+        "test_memory",
+        "test_probes",
+        "test_validators",
+    ),
     "probe_planner": (
         "test_accessibility",
         "test_cli_args",

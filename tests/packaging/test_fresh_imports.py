@@ -74,12 +74,12 @@ def test_core_modules_import_no_ros():
 
 
 def test_help_and_argument_errors_load_no_planning_stack():
-    """`probe-plan --help` (and a bad argument) answer before numpy's heavy neighbours are
-    imported: the parser needs only light modules (docs/benchmarks.md, "CLI")."""
+    """`probe-plan --help` (and a bad argument) answer before numpy and the planning stack
+    are imported: the parser needs only light modules (docs/benchmarks.md, "CLI")."""
     import subprocess
     import sys
 
-    heavy = ("trimesh", "scipy", "numba", "shapely", "osqp", "manifold3d")
+    heavy = ("numpy", "trimesh", "scipy", "numba", "shapely", "osqp", "manifold3d")
     code = (
         "import sys\n"
         "from probe_planner.cli.plan import build_parser\n"

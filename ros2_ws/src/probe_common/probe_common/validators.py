@@ -8,16 +8,21 @@ value: ``"<name> must be a number, got ..."`` or ``"<name> must be finite and > 
 is the one shape check of arrays (fixed shapes, any length on an axis, any leading axes;
 finite on request); :func:`dataclass_from_mapping` builds a
 settings record from a flat mapping, refusing keys it does not know.
+
+numpy is imported by :func:`checked_array` only: the number checks are what the command
+lines' argument parsers use, and ``--help`` must not pay for numpy (docs/benchmarks.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["checked_array", "dataclass_from_mapping", "is_integer", "positive_number"]
 
@@ -28,7 +33,8 @@ def is_integer(value: Any) -> bool:
     The one test of "an integer" at every boundary: ``True`` is not a count, a seed or a
     number of generations, although Python's ``bool`` is an ``int``.
     """
-    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+    # numpy's integer types register as numbers.Integral
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
 
 
 def positive_number(
@@ -94,6 +100,8 @@ def checked_array(
     -------
     ndarray, float64, of the expected shape
     """
+    import numpy as np
+
     arr = np.array(value, dtype=float) if copy else np.asarray(value, dtype=float)
     if not _shape_matches(arr.shape, shape):
         shown = f": {value!r}" if arr.size <= 16 else ""

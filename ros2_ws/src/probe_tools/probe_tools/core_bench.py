@@ -234,11 +234,12 @@ def run_queries(
     records = []
     dist = angle_between(pairs[:, 0], pairs[:, 1])
     # Our A* is timed as Planner.plan runs it: query graph in the planner's reusable buffers,
-    # search scratch in a reusable workspace (touched once here so that no query pays the
-    # first-touch page faults).
+    # per-node search state in a reusable workspace (allocated filled here, so that no
+    # query pays the first-touch page faults). The compiled kernel needs no per-edge
+    # scratch: only the node state is allocated (an edge-sized one cost the benchmark
+    # 2 × 8 bytes per edge of RSS that the planner never uses).
     workspace = SearchWorkspace()
-    for arr in workspace.arrays(int(planner.graph.adjacency.nnz * 1.05) + 4096):
-        arr.fill(0.0)
+    workspace.node_state(planner.graph.n_nodes)
     for i, (q_s, q_g) in enumerate(pairs):
         req = PlanRequest(start_orientation=tuple(q_s), goal_orientation=tuple(q_g))
         t0 = time.perf_counter()
@@ -303,6 +304,9 @@ def run_queries(
                 problems.append(f"plan {plan_c!r} vs A* {ours_c!r}")
         elif status == "OK":
             problems.append("plan succeeded but build_query found no path")
+        # The explicit CSR copy the scipy reference needed goes now, not when the next
+        # pair's query replaces it (it would count in the next Planner.plan's peak RSS).
+        query = None
         rec = QueryRecord(
             index=i,
             distance=float(dist[i]),

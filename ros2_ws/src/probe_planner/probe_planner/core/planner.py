@@ -30,6 +30,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial.transform import Rotation
 
+from probe_common.memory import BUILD_MMAP_THRESHOLD, QUERY_MMAP_THRESHOLD, map_large_allocations
 from probe_common.probes import ProbeSet
 from probe_common.rotations import angle_between, nearest_orientations
 from probe_planner.core import (
@@ -328,6 +329,8 @@ class Planner:
         self.connect_k_retry = int(connect_k_retry)
         self.patch_k = int(patch_k)
         self.patch_fractions = tuple(float(f) for f in patch_fractions)
+        # The build's many 1–4 MiB temporaries from the heap (probe_common.memory).
+        map_large_allocations(BUILD_MMAP_THRESHOLD)
         t0 = time.perf_counter()
         if contacts is None:
             # The contact sampler's seed is a parameter, so the cached graph is reproducible.
@@ -998,6 +1001,9 @@ class Planner:
             kind, the counts and the closest reachable orientation.
         """
         with self._lock:  # the query buffers and the search workspace are shared
+            # A query's arrays in mappings of their own, so that what it frees leaves the
+            # process (probe_common.memory: 250 MiB held between core queries otherwise).
+            map_large_allocations(QUERY_MMAP_THRESHOLD)
             self._memo = {}
             try:
                 if request.goal_symmetry == "auto":
