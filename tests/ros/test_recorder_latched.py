@@ -71,3 +71,33 @@ def test_an_event_sent_before_the_match_is_recorded_and_history_is_not(
         recorder.close()
     events = [json.loads(m.data)["event"] for _, m in iter_decoded_messages(path, topics=[TOPIC])]
     assert events == ["early", "late"]
+
+
+def test_a_volatile_publisher_of_the_events_keeps_the_subscription_volatile(ros_context, tmp_path):
+    """A volatile publisher (the replay of a file recorded before the events were latched)
+    would not match a transient-local subscription: the recorder sees it on the graph and
+    subscribes volatile, and records what it sends."""
+    from rclpy.qos import DurabilityPolicy
+    from std_msgs.msg import String
+
+    from probe_cell.mcap_io.reader import iter_decoded_messages
+    from probe_cell.recorder import McapRecorder
+    from probe_common.ros.interfaces import TOPIC_QOS
+
+    topic = "/volatile_test/executive_events"
+    pub = ros_context.create_node("volatile_events_publisher").create_publisher(
+        String, topic, TOPIC_QOS
+    )
+    node = ros_context.create_node("volatile_recorder")
+    ros_context.wait_for(lambda: node.get_publishers_info_by_topic(topic), 20, "the publisher")
+    path = tmp_path / "events.mcap"
+    with open(path, "wb") as fh:
+        recorder = McapRecorder(node, fh, {topic: "std_msgs/msg/String"}, diagnostics=False)
+        (info,) = node.get_subscriptions_info_by_topic(topic)
+        assert info.qos_profile.durability == DurabilityPolicy.VOLATILE
+        ros_context.wait_for(lambda: pub.get_subscription_count() >= 1, 20, "the match")
+        pub.publish(String(data=json.dumps({"event": "goal"})))
+        ros_context.wait_for(lambda: recorder.message_counts.get(topic, 0) >= 1, 20, "the event")
+        recorder.close()
+    events = [json.loads(m.data)["event"] for _, m in iter_decoded_messages(path, topics=[topic])]
+    assert events == ["goal"]

@@ -163,12 +163,17 @@ def is_latched(topic: str) -> bool:
     return topic.rsplit("/", 1)[-1] in LATCHED_TOPICS
 
 
-def topic_recording_qos(topic: str, depth: int = RECORDING_QOS_DEPTH) -> QoSProfile:
+def topic_recording_qos(
+    topic: str, depth: int = RECORDING_QOS_DEPTH, offered: Sequence[QoSProfile] = ()
+) -> QoSProfile:
     """The recorder's subscription profile for ``topic``: :func:`recording_qos`, transient
     local for a latched cell topic (:func:`is_latched`), so that what its publisher sent
     before the two matched is delivered once they do (the recorder keeps only what was
-    published after it started)."""
-    if is_latched(topic):
+    published after it started). ``offered``: the profiles of the topic's publishers on
+    the graph now; one of them volatile (e.g. the replay of a file recorded before the
+    events were latched) keeps the subscription volatile, which every publisher matches."""
+    volatile = any(p.durability == DurabilityPolicy.VOLATILE for p in offered)
+    if is_latched(topic) and not volatile:
         return latched_qos(depth)
     return recording_qos(depth)
 
@@ -442,20 +447,24 @@ class McapRecorder:
         def on_message(data: bytes, info: dict) -> None:
             self._on_message(topic, cls if is_plan else None, data, info)
 
-        qos = topic_recording_qos(topic, self._qos.depth)
-        if is_latched(topic):
+        offered = [i.qos_profile for i in self._publishers_info(topic)]
+        qos = topic_recording_qos(topic, self._qos.depth, offered)
+        if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
             self._latched.add(topic)
         self._subscriptions[topic] = self._node.create_subscription(
             cls, topic, on_message, qos, callback_group=self._group, raw=True
         )
         self._node.get_logger().info(f"recording {topic} [{schema_name(type_name)}]")
 
+    def _publishers_info(self, topic: str) -> list:
+        try:
+            return list(self._node.get_publishers_info_by_topic(topic))
+        except Exception:  # the graph may be gone at shutdown; record what is known
+            return []
+
     def _channel_metadata(self, topic: str) -> dict[str, str]:
         """rosbag2's channel metadata: the publishers' offered QoS and type hash."""
-        try:
-            infos = self._node.get_publishers_info_by_topic(topic)
-        except Exception:  # the graph may be gone at shutdown; record what is known
-            infos = []
+        infos = self._publishers_info(topic)
         hashes = {type_hash_text(getattr(i, "topic_type_hash", None)) for i in infos}
         return {
             "offered_qos_profiles": offered_qos_profiles_yaml(
@@ -465,10 +474,7 @@ class McapRecorder:
         }
 
     def _has_publishers(self, topic: str) -> bool:
-        try:
-            return bool(self._node.get_publishers_info_by_topic(topic))
-        except Exception:  # the graph may be gone at shutdown
-            return False
+        return bool(self._publishers_info(topic))
 
     def _ensure_channel(self, topic: str) -> None:
         if not self._writer.has_channel(topic):
