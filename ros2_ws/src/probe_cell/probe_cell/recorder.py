@@ -332,7 +332,7 @@ class McapRecorder:
             flush_interval_s=flush_interval_s,
             compression=compression,
         )
-        self._qos = recording_qos(qos_depth)
+        self._qos_depth = qos_depth  # of every subscription (topic_recording_qos)
         self._latched: set[str] = set()  # subscribed transient local (topic_recording_qos)
         self._group = MutuallyExclusiveCallbackGroup()
         self._subscriptions: dict[str, object] = {}
@@ -448,7 +448,7 @@ class McapRecorder:
             self._on_message(topic, cls if is_plan else None, data, info)
 
         offered = [i.qos_profile for i in self._publishers_info(topic)]
-        qos = topic_recording_qos(topic, self._qos.depth, offered)
+        qos = topic_recording_qos(topic, self._qos_depth, offered)
         if qos.durability == DurabilityPolicy.TRANSIENT_LOCAL:
             self._latched.add(topic)
         self._subscriptions[topic] = self._node.create_subscription(

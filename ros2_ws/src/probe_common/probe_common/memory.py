@@ -6,8 +6,9 @@ is freed. By default the threshold is *dynamic*: each freed mapping raises it to
 mapping's size, up to 32 MiB. A planner query allocates and frees many arrays of 1–30 MiB
 (join tables, tail rows, rotation checks), so after the first query these come from the
 heap and stay there: measured on the core graph (bracket, 740 740 nodes), the planner's
-resident memory went from 604 MiB after loading to 808–896 MiB between queries, none of it
-in use (docs/benchmarks.md, "Memory between queries").
+resident memory went from 454 MiB after loading its graph from the cache to 808–896 MiB
+between queries, none of it in use (549 MiB with the threshold fixed; docs/benchmarks.md,
+"Memory between queries").
 
 :func:`map_large_allocations` fixes the threshold (and the heap's trim threshold at twice
 it), which also stops the dynamic growth. The planner sets it per phase

@@ -105,25 +105,24 @@ QOS_DEPTH = 10
 FOLLOWER_QOS_DEPTH = 50
 
 
-def reliable_qos(depth: int) -> QoSProfile:
-    """Reliable, keep-last ``depth``, volatile: the profile of every cell topic."""
+def _reliable_keep_last(depth: int, durability: DurabilityPolicy) -> QoSProfile:
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.VOLATILE,
+        durability=durability,
     )
+
+
+def reliable_qos(depth: int) -> QoSProfile:
+    """Reliable, keep-last ``depth``, volatile: the profile of every cell topic."""
+    return _reliable_keep_last(depth, DurabilityPolicy.VOLATILE)
 
 
 def latched_qos(depth: int) -> QoSProfile:
     """Reliable, keep-last ``depth``, transient local: a subscriber that matches late still
     receives the last ``depth`` messages (a volatile subscriber is compatible with it)."""
-    return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
-        depth=depth,
-        reliability=ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL,
-    )
+    return _reliable_keep_last(depth, DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 #: The cell's topics (publishers and subscribers).

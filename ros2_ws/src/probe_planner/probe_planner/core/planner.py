@@ -1002,7 +1002,7 @@ class Planner:
         """
         with self._lock:  # the query buffers and the search workspace are shared
             # A query's arrays in mappings of their own, so that what it frees leaves the
-            # process (probe_common.memory: 250 MiB held between core queries otherwise).
+            # process (probe_common.memory: 260–350 MiB held between core queries otherwise).
             map_large_allocations(QUERY_MMAP_THRESHOLD)
             self._memo = {}
             try:
