@@ -71,7 +71,7 @@ UNIT_TESTS_BY_PACKAGE: dict[str, tuple[str, ...]] = {
     "probe_executive": ("test_executive_core",),
     # The health of all five nodes: the cell is the package that depends on them all.
     "probe_cell": ("test_health",),
-    "probe_tools": ("test_bench_ab", "test_networkx_reference", "test_parts"),
+    "probe_tools": ("test_bench_ab", "test_cli_bench", "test_networkx_reference", "test_parts"),
 }
 REPOSITORY_UNIT_TESTS = (
     "test_doc_references",

@@ -211,3 +211,44 @@ def test_unknown_objects_are_named_and_long_names_elided(pool):
     assert log_name("cam") == "'cam'"
     long = "x" * 500
     assert log_name(long) == f"{'x' * planner_pool.LOG_NAME_LENGTH!r}... (500 characters)"
+
+
+def test_the_pool_parses_a_mesh_again_only_when_its_content_changes(pool, monkeypatch, tmp_path):
+    from probe_planner.core import objects
+
+    parts = tmp_path / "parts"
+    parts.mkdir()
+    mesh = parts / "part.ply"
+    mesh.write_bytes(objects.bundled_object_path("lpart").read_bytes())
+    pool.settings = PlannerSettings.from_values(
+        {**_defaults(), "objects_dir": str(parts), "planner_cache_size": 2, "min_extent_um": 0.01}
+    )
+    loads: list[str] = []
+    real_load = objects.load_object
+
+    def counting_load(path, *args, **kwargs):
+        loads.append(str(path))
+        return real_load(path, *args, **kwargs)
+
+    monkeypatch.setattr(objects, "load_object", counting_load)
+    first = pool.resolve("part", units=None, body=None)
+    assert pool.resolve("part.ply", units=None, body=None) is first  # same file, same bytes
+    assert len(loads) == 1
+    # Read in other units: another object (another scale), parsed once.
+    in_nm = pool.resolve("part", units="nm", body=None)
+    assert in_nm is not first and in_nm.scale != first.scale and len(loads) == 2
+    # Same name, new content (an edited file): parsed again, a new digest for the pool key.
+    mesh.write_bytes(objects.bundled_object_path("cam").read_bytes())
+    edited = pool.resolve("part", units=None, body=None)
+    assert len(loads) == 3 and edited.digest != first.digest
+    assert len(edited.faces) != len(first.faces)
+    # Limits are checked on every request, cached object or not.
+    values = {**_defaults(), "objects_dir": str(parts), "min_extent_um": 0.01}
+    pool.settings = PlannerSettings.from_values({**values, "max_mesh_faces": len(edited.faces) - 1})
+    with pytest.raises(MeshError, match="max_mesh_faces"):
+        pool.resolve("part", units=None, body=None)
+    assert len(loads) == 3  # refused from the pool's copy, not by parsing the file again
+    # A file that disappears is unknown, not served from memory.
+    mesh.unlink()
+    with pytest.raises(UnknownObjectError, match="no such mesh file"):
+        pool.resolve("part", units=None, body=None)

@@ -7,11 +7,17 @@ per (object file, file digest, planner parameters), least recently used first ou
 are also cached on disk (``settings.cache_dir``), so a restarted node reloads instead of
 rebuilding. It says where each call's graph came from as a :class:`GraphSource`; the node
 turns that into ``GraphStats.source``.
+
+It holds the loaded objects too, keyed by the file's SHA-256: every request still finds
+its file (the objects directory may change under the node) and hashes its bytes, but a
+mesh is parsed, repaired and measured only when its content (or how it is read) changes.
+Parsing the cam's mesh on every request cost 6 ms, a fifth of a plan's time.
 """
 
 from __future__ import annotations
 
 import enum
+import hashlib
 import os
 import time
 from collections import OrderedDict
@@ -21,7 +27,7 @@ from probe_common.probes import ProbeSet
 from probe_planner.core.errors import MeshError, UnknownObjectError
 from probe_planner.core.intake import scale_from_units
 from probe_planner.core.mesh import ObjectModel
-from probe_planner.core.objects import resolve_object
+from probe_planner.core.objects import locate_object, resolve_object
 from probe_planner.core.params import PlannerParams
 from probe_planner.core.planner import Planner
 from probe_planner.settings import PlannerSettings, adhesion_name
@@ -82,6 +88,18 @@ def check_mesh_limits(obj: ObjectModel, max_bytes: int, max_faces: int) -> None:
         )
 
 
+def _file_sha256(path, max_bytes: int) -> str | None:
+    """SHA-256 hex digest of a mesh file's bytes; None where the loader would refuse it
+    (too big, unreadable): the load then raises its own error."""
+    try:
+        if os.stat(path).st_size > max_bytes:
+            return None
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError:
+        return None
+
+
 class PlannerPool:
     """Planners of the node's objects, built (or loaded) on first use, LRU-bounded.
 
@@ -105,6 +123,8 @@ class PlannerPool:
         self.probes = probes
         self._log = log
         self._planners: OrderedDict[tuple, Planner] = OrderedDict()
+        # (file, SHA-256 of its bytes, how it is read) → the object loaded from it.
+        self._objects: OrderedDict[tuple, ObjectModel] = OrderedDict()
 
     def __len__(self) -> int:
         """Number of planners held in memory."""
@@ -132,16 +152,22 @@ class PlannerPool:
             ``extent_range``.
         """
         settings = self.settings
+        scale = scale_from_units(units or settings.default_units)
         try:
-            obj: ObjectModel = resolve_object(
-                object_name,
-                settings.objects_dir,
-                max_bytes=settings.max_mesh_bytes,
-                max_faces=settings.max_mesh_faces,
-                scale=scale_from_units(units or settings.default_units),
-                body=body,
-                extent_range=settings.extent_range,
-            )
+            where = locate_object(object_name, settings.objects_dir, body=body)
+            how = (1.0 if where.bundled else scale, body, settings.extent_range)
+            digest = _file_sha256(where.path, settings.max_mesh_bytes)
+            obj = self._objects.get((where.path, digest, *how)) if digest else None
+            if obj is None:
+                obj = resolve_object(
+                    object_name,
+                    settings.objects_dir,
+                    max_bytes=settings.max_mesh_bytes,
+                    max_faces=settings.max_mesh_faces,
+                    scale=scale,
+                    body=body,
+                    extent_range=settings.extent_range,
+                )
         except OSError as exc:
             # The file system refused the name (a component over NAME_MAX, EACCES, ...).
             raise UnknownObjectError(
@@ -154,7 +180,14 @@ class PlannerPool:
             raise UnknownObjectError(
                 f"object {log_name(object_name)} is a symbolic link loop in the objects directory"
             ) from exc
+        # The node's limits are checked on every request (they are live parameters).
         check_mesh_limits(obj, settings.max_mesh_bytes, settings.max_mesh_faces)
+        # Keyed by the digest of what was parsed (the file may have changed since hashed).
+        key = (where.path, obj.file_sha256, *how)
+        self._objects[key] = obj
+        self._objects.move_to_end(key)
+        while len(self._objects) > max(self.settings.planner_cache_size, 1):
+            self._objects.popitem(last=False)
         return obj
 
     def planner_and_source(

@@ -1,13 +1,16 @@
 """``probe-bench``: benchmarks of the planning core and of the paper's experiments.
 
-Three subcommands (one console script)::
+Five subcommands (one console script)::
 
     probe-bench core  [--quick] [--n-contacts 90] [--pairs 30] [--output DIR] ...
     probe-bench paper [--quick] [--nc-a 66] [--nc-b 80] [--pairs 30] [--output DIR] ...
     probe-bench reach [--quick] [--pairs 30] [--variant NAME | --ablation] [--output DIR] ...
     probe-bench closed-loop [--quick] [--runs 30] [--profile realistic] [--output DIR] ...
+    probe-bench cli [--object cam] [--runs 3] [--install-runs 1] [--output DIR] ...
 
-``reach`` is in :mod:`probe_tools.reach_bench`.
+``reach`` is in :mod:`probe_tools.reach_bench`, ``closed-loop`` in
+:mod:`probe_tools.closed_loop_bench`, ``cli`` (``probe-plan`` timed as whole processes) in
+:mod:`probe_tools.cli_bench`.
 
 ``core`` builds one paper-scale graph (default: bracket, octasampling, 4
 generations, n_c = 90, no adhesion — at least the paper's G2 size), then reports the cold
@@ -42,7 +45,7 @@ from pathlib import Path
 from probe_planner.core.errors import PlannerError
 from probe_planner.core.objects import bundled_object_names
 from probe_planner.core.params import PlannerParams
-from probe_tools import closed_loop_bench, reach_bench
+from probe_tools import cli_bench, closed_loop_bench, reach_bench
 from probe_tools.bench_report import (
     Clock,
     machine_md,
@@ -251,6 +254,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     closed_loop_bench.add_closed_loop_arguments(closed)
 
+    cli = sub.add_parser(
+        "cli",
+        help="probe-plan as whole processes: --help, a new part's cold first plan, cached",
+    )
+    cli_bench.add_cli_arguments(cli)
+
     for p in (core, paper):
         p.add_argument(
             "--quick",
@@ -296,6 +305,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return reach_bench.main_reach(args, argv, Clock())
         if args.command == "closed-loop":
             return closed_loop_bench.main_closed_loop(args, argv, Clock())
+        if args.command == "cli":
+            return cli_bench.main_cli(args, argv, Clock())
         return _main_paper(args, argv)
     except PlannerError as exc:
         print(f"probe-bench: {exc.code}: {exc}", file=sys.stderr)

@@ -27,6 +27,7 @@ Object files from elsewhere are only read from a configured directory: see
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 from collections.abc import Callable
@@ -152,44 +153,44 @@ def load_bundled(name: str) -> ObjectModel:
     return load_object(bundled_object_path(name), name=name)
 
 
-def resolve_object(
-    name_or_path: str,
-    objects_dir: str | pathlib.Path | None = None,
-    *,
-    max_bytes: int | None = None,
-    max_faces: int | None = None,
-    scale: float = 1.0,
-    body: int | None = None,
-    extent_range: tuple[float, float] | None = EXTENT_RANGE,
-) -> ObjectModel:
-    """Load an object given by bundled name or by a file path inside ``objects_dir``.
+@dataclasses.dataclass(frozen=True)
+class ObjectFile:
+    """Where an object name leads (:func:`locate_object`), before the file is read.
 
-    Object files are only ever read from the configured directory: absolute paths, ``..``
-    components and symbolic links leading out of ``objects_dir`` are refused. A name
-    without extension is also tried with ``.stl``, ``.ply`` and ``.obj``.
-
-    Parameters
+    Attributes
     ----------
-    name_or_path : str
-        A bundled object name, or a file name / relative path inside ``objects_dir``.
-    objects_dir : str or pathlib.Path, optional
-        Directory of user object files; without it only bundled names resolve.
-    max_bytes, max_faces : int, optional
-        Tighter limits than :func:`load_object`'s defaults for user files, checked before
-        the file is parsed (the size) and right after (the triangle count).
-    scale, body, extent_range : optional
-        How a user file is read (:func:`~probe_planner.core.mesh.load_object`): file units
-        to µm, which body of a multi-body file, plausible size. Bundled objects are drawn
-        in µm, one body each: ``scale`` does not apply to them (a node whose default units
-        are mm still serves them), and a ``body`` other than 1 is refused.
+    path : pathlib.Path
+        Absolute path of the mesh file (symbolic links resolved).
+    name : str
+        The object's name (bundled name, or the file stem).
+    resource : str or None
+        Portable name relative to the objects directory (None for a bundled object: its
+        file name).
+    bundled : bool
+        A bundled object (drawn in µm, one body: ``scale`` and ``body`` do not apply).
+    """
+
+    path: pathlib.Path
+    name: str
+    resource: str | None
+    bundled: bool
+
+
+def locate_object(
+    name_or_path: str, objects_dir: str | pathlib.Path | None = None, *, body: int | None = None
+) -> ObjectFile:
+    """The mesh file a bundled name or a path inside ``objects_dir`` names, unread.
+
+    The checks of :func:`resolve_object` that need no parsing: bundled names, and for
+    user files the confinement to ``objects_dir`` (absolute paths, ``..`` and symbolic
+    links leading out are refused) and the extension search (``.stl``, ``.ply``, ``.obj``).
 
     Raises
     ------
     UnknownObjectError
-        If the name is neither bundled nor a file inside ``objects_dir``, or the path
-        tries to leave ``objects_dir``.
+        As :func:`resolve_object`.
     MeshError
-        If the file exists but is not a usable mesh.
+        A ``body`` other than 1 for a bundled object.
     """
     if not isinstance(name_or_path, str) or not name_or_path.strip():
         raise UnknownObjectError(f"object name must be a non-empty string, got {name_or_path!r}")
@@ -198,7 +199,7 @@ def resolve_object(
             raise MeshError(
                 f"bundled object {name_or_path!r} holds 1 body, so there is no body {body}"
             )
-        return load_bundled(name_or_path)
+        return ObjectFile(bundled_object_path(name_or_path), name_or_path, None, True)
     known = ", ".join(bundled_object_names())
     if objects_dir is None:
         raise UnknownObjectError(
@@ -233,19 +234,66 @@ def resolve_object(
                 f"object path {name_or_path!r} leads outside the objects directory {root}"
             )
         if path.is_file():
-            limits = {k: v for k, v in (("max_bytes", max_bytes), ("max_faces", max_faces)) if v}
-            return load_object(
-                path,
-                name=pathlib.PurePosixPath(candidate).stem,
-                resource=pathlib.PurePosixPath(candidate).as_posix(),
-                scale=scale,
-                body=body,
-                extent_range=extent_range,
-                **limits,
-            )
+            posix = pathlib.PurePosixPath(candidate)
+            return ObjectFile(path, posix.stem, posix.as_posix(), False)
     raise UnknownObjectError(
         f"unknown object {name_or_path!r}: not a bundled object ({known}) and no such "
         f"mesh file in {root}"
+    )
+
+
+def resolve_object(
+    name_or_path: str,
+    objects_dir: str | pathlib.Path | None = None,
+    *,
+    max_bytes: int | None = None,
+    max_faces: int | None = None,
+    scale: float = 1.0,
+    body: int | None = None,
+    extent_range: tuple[float, float] | None = EXTENT_RANGE,
+) -> ObjectModel:
+    """Load an object given by bundled name or by a file path inside ``objects_dir``.
+
+    Object files are only ever read from the configured directory: absolute paths, ``..``
+    components and symbolic links leading out of ``objects_dir`` are refused. A name
+    without extension is also tried with ``.stl``, ``.ply`` and ``.obj``
+    (:func:`locate_object`).
+
+    Parameters
+    ----------
+    name_or_path : str
+        A bundled object name, or a file name / relative path inside ``objects_dir``.
+    objects_dir : str or pathlib.Path, optional
+        Directory of user object files; without it only bundled names resolve.
+    max_bytes, max_faces : int, optional
+        Tighter limits than :func:`load_object`'s defaults for user files, checked before
+        the file is parsed (the size) and right after (the triangle count).
+    scale, body, extent_range : optional
+        How a user file is read (:func:`~probe_planner.core.mesh.load_object`): file units
+        to µm, which body of a multi-body file, plausible size. Bundled objects are drawn
+        in µm, one body each: ``scale`` does not apply to them (a node whose default units
+        are mm still serves them), and a ``body`` other than 1 is refused.
+
+    Raises
+    ------
+    UnknownObjectError
+        If the name is neither bundled nor a file inside ``objects_dir``, or the path
+        tries to leave ``objects_dir``.
+    MeshError
+        If the file exists but is not a usable mesh.
+    """
+    where = locate_object(name_or_path, objects_dir, body=body)
+    if where.bundled:
+        return load_bundled(where.name)
+    limits = {k: v for k, v in (("max_bytes", max_bytes), ("max_faces", max_faces)) if v}
+    return load_object(
+        where.path,
+        name=where.name,
+        resource=where.resource,
+        scale=scale,
+        body=body,
+        extent_range=extent_range,
+        **limits,
     )
 
 
