@@ -348,7 +348,8 @@ def main_cli(args, argv: Sequence[str], clock) -> int:
         write_doc_section(
             args.output / "benchmarks.md",
             "cli",
-            "## The command line as a user meets it (whole processes)\n\n"
+            # Under the heading of docs/benchmarks.md that introduces it ("The command line as
+            # a user meets it"), which the marked section does not repeat.
             f"Command: `probe-bench {' '.join(argv)}` ({stamp}).\n\n{text}\n",
         )
         clock(f"wrote {args.output / 'benchmarks.md'}")

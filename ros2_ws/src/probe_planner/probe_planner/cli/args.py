@@ -234,7 +234,8 @@ def add_graph_arguments(p: argparse.ArgumentParser) -> None:
         "--contacts",
         type=int,
         default=PlannerParams.n_contacts,
-        help="target number of contact points n_c",
+        help="target number of contact points n_c (a graph that comes out split is built "
+        "again on 1.5 × n_c at a finer spacing: docs/objects-and-contacts.md)",
     )
     p.add_argument(
         "--cache-dir",

@@ -17,6 +17,7 @@ from functools import cached_property
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
 
 from probe_planner.core.cell_model import CellModel, Progress, no_progress
 from probe_planner.core.eligibility import accessible_contacts, cones_free_static, eligible_grasps
@@ -82,6 +83,18 @@ class ManipulationGraph:
     @property
     def n_nodes(self) -> int:
         return len(self.node_orient)
+
+    @cached_property
+    def largest_scc_nodes(self) -> int:
+        """Nodes of the graph's largest strongly connected component (computed once per
+        graph, ~0.2 s for 6 M edges, and kept in its cache file): a start and a goal whose
+        nodes lie in different components cannot be joined, so a graph whose largest
+        component is a small share of its nodes is *split* (the planner then tries a denser
+        contact set, docs/objects-and-contacts.md, "The contact budget")."""
+        if self.n_nodes == 0:
+            return 0
+        _, labels = connected_components(self.adjacency, directed=True, connection="strong")
+        return int(np.bincount(labels).max())
 
     @cached_property
     def node_keys(self) -> np.ndarray:

@@ -49,6 +49,7 @@ def save_graph(graph: ManipulationGraph, path: Path, key: str) -> None:
         "triples": table.triples,
         "is_fc": table.is_fc,
         "quality": table.quality,
+        "largest_scc": np.array(graph.largest_scc_nodes),
     }
     if graph.cell.pulloff is not None:
         arrays["pulloff"] = graph.cell.pulloff
@@ -82,6 +83,8 @@ def load_graph(path: Path, spec: CellSpec) -> ManipulationGraph:
                 torque_scale=spec.torque_scale,
             )
             pulloff = z["pulloff"] if "pulloff" in z.files else None
+            # Files written before the component size was stored: computed on demand.
+            largest_scc = int(z["largest_scc"]) if "largest_scc" in z.files else None
     except (OSError, KeyError, ValueError, EOFError) as exc:
         raise CacheError(f"cannot read graph cache {path}: {exc}") from None
     if params.adhesion and pulloff is None:
@@ -91,7 +94,7 @@ def load_graph(path: Path, spec: CellSpec) -> ManipulationGraph:
         params.sampling, params.generations, params.theta_samp, params.axis_max_level
     )
     stats.update(build_time_s=time.perf_counter() - t0, from_cache=True)
-    return ManipulationGraph(
+    graph = ManipulationGraph(
         cell=cell,
         catalogue=make_grasp_catalogue(table),
         orientations=oset,
@@ -101,6 +104,9 @@ def load_graph(path: Path, spec: CellSpec) -> ManipulationGraph:
         edge_src=edge_src,
         stats=GraphStats(**stats),
     )
+    if largest_scc is not None:
+        graph.__dict__["largest_scc_nodes"] = largest_scc  # the cached_property's slot
+    return graph
 
 
 def load_or_build_graph(

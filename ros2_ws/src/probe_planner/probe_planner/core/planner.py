@@ -74,6 +74,18 @@ from probe_planner.core.symmetry import Symmetry, detect_symmetry
 #: Gait force solutions a planner keeps (each a few hundred bytes).
 _FORCE_CACHE_SIZE = 20_000
 
+#: The contact budget that follows the shape (docs/objects-and-contacts.md, "The contact
+#: budget"): a graph whose largest strongly connected component holds less than this share
+#: of its nodes is split (the corpus' spring 4 %, cross 6 %, pin 7.5 %; every part at 12 %
+#: or more planned all its pairs), and the planner tries a denser contact set on it ...
+SPLIT_SCC_SHARE = 0.10
+#: ... of this many times ``n_contacts`` (66 for 44) ...
+DENSE_CONTACTS_FACTOR = 1.5
+#: ... at this minimum spacing [fraction of the object radius] instead of 0.10: a part whose
+#: graph splits is one whose supporting faces are narrow (strips, rims, a pin's side), so
+#: the default spacing leaves few contacts on each and few gaits between the grasps.
+DENSE_SPACING_FRACTION = 0.06
+
 
 @dataclass(frozen=True, eq=False)
 class _Query:
@@ -306,6 +318,16 @@ class Planner:
         The retry also refines the join locally (:meth:`build_query`, ``refine``): for
         each of the ``patch_k`` samples nearest the start and the goal, temporary
         orientations at these fractions of the way to it. 0: no refinement.
+    contacts : ContactSet, optional
+        The contacts to plan with, used as given; default: sampled (``n_contacts``, 0.10 R,
+        ``contact_seed``).
+    adaptive_contacts : bool
+        With sampled contacts, a graph that is split (its largest strongly connected
+        component under :data:`SPLIT_SCC_SHARE` of the nodes) is built again on
+        :data:`DENSE_CONTACTS_FACTOR` × ``n_contacts`` contacts at
+        :data:`DENSE_SPACING_FRACTION` R, and that graph is kept if its largest component is
+        larger (:attr:`contacts_densified`; both graphs are cached, so a reload makes the
+        same choice from the files). False: ``n_contacts`` at 0.10 R, always.
     """
 
     def __init__(
@@ -321,6 +343,7 @@ class Planner:
         contacts: ContactSet | None = None,
         patch_k: int = 6,
         patch_fractions: tuple[float, ...] = (1 / 3, 2 / 3),
+        adaptive_contacts: bool = True,
     ) -> None:
         self.obj = obj
         self.probes = probes
@@ -331,26 +354,35 @@ class Planner:
         self.patch_fractions = tuple(float(f) for f in patch_fractions)
         # The build's many 1–4 MiB temporaries from the heap (probe_common.memory).
         map_large_allocations(BUILD_MMAP_THRESHOLD)
+        adaptive = contacts is None and adaptive_contacts
         t0 = time.perf_counter()
         if contacts is None:
-            # The contact sampler's seed is a parameter, so the cached graph is reproducible.
-            rng = np.random.default_rng(self.params.contact_seed)
-            contacts = sample_contacts(
-                obj, self.params.n_contacts, rng, probe_margin=self.params.margin
-            )
-        self.contacts = contacts
+            contacts = self._sample_contacts(self.params.n_contacts, None)
         progress(f"{obj.name}: {contacts.n} contact points ({time.perf_counter() - t0:.2f} s)")
         require_contacts(obj, contacts)  # BAD_MESH, naming the part, below three
-        spec = CellSpec(
-            points_object=contacts.points,
-            normals_object=contacts.normals,
-            axes_world=probes.axes_world,
-            half_angles=probes.half_angles,
-            params=self.params,
-            torque_scale=obj.radius,
-            object_digest=obj.digest,
-        )
-        self.graph = load_or_build_graph(spec, cache_dir, progress=progress)
+        graph = self._load_or_build(contacts, cache_dir, progress)
+        #: Whether the contacts are the denser set a split graph asked for.
+        self.contacts_densified = False
+        share = graph.largest_scc_nodes / max(graph.n_nodes, 1)
+        if adaptive and share < SPLIT_SCC_SHARE:
+            n_dense = round(DENSE_CONTACTS_FACTOR * self.params.n_contacts)
+            dense = self._sample_contacts(n_dense, DENSE_SPACING_FRACTION * obj.radius)
+            if dense.n > contacts.n:
+                progress(
+                    f"{obj.name}: the graph on {contacts.n} contacts is split (its largest "
+                    f"strongly connected component holds {100 * share:.1f} % of the nodes): "
+                    f"trying {dense.n} contacts at {DENSE_SPACING_FRACTION:g} R"
+                )
+                base_scc = graph.largest_scc_nodes
+                del graph  # its memory before the next build (it is in the cache)
+                graph = self._load_or_build(dense, cache_dir, progress)
+                if graph.largest_scc_nodes > base_scc:
+                    contacts, self.contacts_densified = dense, True
+                else:
+                    progress(f"{obj.name}: no larger component; keeping {contacts.n} contacts")
+                    graph = self._load_or_build(contacts, cache_dir, progress)
+        self.contacts = contacts
+        self.graph = graph
         self.cell = self.graph.cell
         self._lock = threading.Lock()
         self._workspace = SearchWorkspace()
@@ -368,6 +400,26 @@ class Planner:
         )
         # Per graph, not per query: the assignment ids of the heuristic's gait term.
         self._assignment_keys = assignment_keys(self.catalogue, self.cell.n_contacts)
+
+    def _sample_contacts(self, n: int, spacing: float | None) -> ContactSet:
+        """The part's contacts at a budget and a spacing [µm] (None: the sampler's 0.10 R);
+        seeded by ``params.contact_seed``, so a cached graph is found again."""
+        rng = np.random.default_rng(self.params.contact_seed)
+        return sample_contacts(
+            self.obj, n, rng, min_spacing=spacing, probe_margin=self.params.margin
+        )
+
+    def _load_or_build(self, contacts: ContactSet, cache_dir, progress) -> ManipulationGraph:
+        spec = CellSpec(
+            points_object=contacts.points,
+            normals_object=contacts.normals,
+            axes_world=self.probes.axes_world,
+            half_angles=self.probes.half_angles,
+            params=self.params,
+            torque_scale=self.obj.radius,
+            object_digest=self.obj.digest,
+        )
+        return load_or_build_graph(spec, cache_dir, progress=progress)
 
     # ----------------------------------------------------------------------------------
 
