@@ -94,3 +94,24 @@ def test_the_component_size_is_stored_with_the_graph(spring, cache):
     loaded = graph_cache.load_graph(path, planner.graph.cell.spec)
     del loaded.__dict__["largest_scc_nodes"]
     assert loaded.largest_scc_nodes == stored
+
+
+def test_a_graph_with_holes_is_built_again_too(monkeypatch, tmp_path):
+    # Holes: orientations at which no grasp is a node (the corpus' scan: 9 % of them). A
+    # small graph stands in, with the coverage threshold raised above anything reachable.
+    from probe_planner.core import planner as planner_mod
+    from probe_planner.core.params import PlannerParams
+
+    monkeypatch.setattr(planner_mod, "SPLIT_SCC_SHARE", 0.0)
+    params = PlannerParams(generations=2)
+    base = Planner(load_bundled("lpart"), default_probe_set(), params, adaptive_contacts=False)
+    g = base.graph
+    assert g.orientation_coverage == len(np.unique(g.node_orient)) / g.orientations.n_orientations
+    monkeypatch.setattr(planner_mod, "MIN_ORIENTATION_COVERAGE", 1.01)
+    lines: list[str] = []
+    planner = Planner(load_bundled("lpart"), default_probe_set(), params, progress=lines.append)
+    assert any("has holes" in line and "trying 66 contacts" in line for line in lines)
+    assert planner.contacts.n == 66
+    assert planner.contacts_densified == (
+        planner.graph.largest_scc_nodes > base.graph.largest_scc_nodes
+    )

@@ -12,7 +12,7 @@ import trimesh
 from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
-from probe_common.rotations import geodesic_angle, nearest_orientations
+from probe_common.rotations import angle_between, geodesic_angle, nearest_orientations
 from probe_planner.core.errors import ConfigError, InvalidRequestError
 from probe_planner.core.sampling import (
     OrientationSet,
@@ -430,6 +430,12 @@ def test_geodesic_angle_matches_scipy():
         np.testing.assert_allclose(got, expected, atol=1e-12, rtol=1e-7)
         # q and −q are the same orientation.
         np.testing.assert_allclose(geodesic_angle(ra.as_quat(), -rb.as_quat()), got, atol=1e-12)
+        # The unchecked form normalises its inputs, as scipy does.
+        unnormalised = angle_between(3.0 * ra.as_quat(), -0.25 * rb.as_quat())
+        np.testing.assert_allclose(unnormalised, expected, atol=1e-12, rtol=1e-7)
+        assert float(angle_between(ra.as_quat()[0], rb.as_quat()[0])) == pytest.approx(
+            expected[0], abs=1e-12
+        )
     # Broadcasting (1, 4) against (n, 4) and (...) shapes.
     q = ra.as_quat()
     assert geodesic_angle(q[:1], q).shape == (500,)

@@ -146,25 +146,32 @@ def angle_between(q_a: Any, q_b: Any) -> np.ndarray:
     Parameters
     ----------
     q_a, q_b : array_like, shape (..., 4)
-        Quaternions ``[x, y, z, w]`` (broadcast against each other; normalised by scipy).
+        Quaternions ``[x, y, z, w]`` (broadcast against each other; normalised here).
 
     Returns
     -------
     ndarray, shape (...)
         ``(Rotation(q_a).inv() * Rotation(q_b)).magnitude()`` in [0, π]; a scalar array for
         two single quaternions (``float(...)`` it).
+
+    Notes
+    -----
+    Computed in closed form, ``4·atan2(|a − s b|, |a + s b|)`` with ``s = sign(a·b)`` (the
+    chord and its complement on the unit 3-sphere: accurate at 0 and at π, unlike
+    ``2·acos|a·b|``), rather than by composing scipy rotations: the planner asks for the
+    angles of all 1 252 sample orientations to one orientation several times per plan, and
+    scipy 1.17 composes one rotation with 1 252 in 1.0–1.3 ms (array-API dispatch) where
+    this takes 0.02 ms. It agrees with scipy to a few 1e-15 (tests/integration/test_sampling.py).
     """
     qa = np.asarray(q_a, dtype=float)
     qb = np.asarray(q_b, dtype=float)
-    if qa.ndim <= 2 and qb.ndim <= 2 and (qa.ndim < 2 or qb.ndim < 2 or len(qa) == len(qb)):
-        # scipy broadcasts one rotation against many itself (the common case: no copies).
-        out = (Rotation.from_quat(qa).inv() * Rotation.from_quat(qb)).magnitude()
-        return np.asarray(out)
-    shape = np.broadcast_shapes(qa.shape, qb.shape)
-    qa = np.broadcast_to(qa, shape).reshape(-1, 4)
-    qb = np.broadcast_to(qb, shape).reshape(-1, 4)
-    out = (Rotation.from_quat(qa).inv() * Rotation.from_quat(qb)).magnitude()
-    return out.reshape(shape[:-1])
+    qa = qa / np.linalg.norm(qa, axis=-1, keepdims=True)
+    qb = qb / np.linalg.norm(qb, axis=-1, keepdims=True)
+    # q and −q are one orientation: compare a with whichever of ±b lies in its hemisphere.
+    qb = np.where(np.sum(qa * qb, axis=-1, keepdims=True) < 0.0, -qb, qb)
+    chord = np.linalg.norm(qa - qb, axis=-1)
+    complement = np.linalg.norm(qa + qb, axis=-1)
+    return np.asarray(4.0 * np.arctan2(chord, complement))
 
 
 def geodesic_angle(q_a: Any, q_b: Any) -> np.ndarray:

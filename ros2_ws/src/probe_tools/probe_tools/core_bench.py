@@ -149,6 +149,10 @@ def build_planner(
         params,
         cache_dir=cache_dir,
         progress=lambda s: progress("  " + s),
+        # The benchmarks measure the graph of the n_c they name (the paper's tables, the
+        # core graph's 90), never the denser set a split graph gets (docs/objects-and-
+        # contacts.md, "The contact budget").
+        adaptive_contacts=False,
     )
     total, cpu = time.perf_counter() - t0, time.process_time() - c0
     stats = planner.graph.stats

@@ -96,6 +96,17 @@ class ManipulationGraph:
         _, labels = connected_components(self.adjacency, directed=True, connection="strong")
         return int(np.bincount(labels).max())
 
+    @property
+    def orientation_coverage(self) -> float:
+        """Share of the sampled orientations at which at least one grasp is a node: an
+        orientation with none is a hole in the configuration space (a start there is
+        ungraspable, and paths go around it)."""
+        n = self.orientations.n_orientations
+        if self.n_nodes == 0 or n == 0:
+            return 0.0
+        # Nodes are sorted by orientation: count the distinct runs.
+        return float(np.count_nonzero(np.diff(self.node_orient)) + 1) / n
+
     @cached_property
     def node_keys(self) -> np.ndarray:
         """``orientation · G + catalogue row`` of every node, shape (n_nodes,), ascending

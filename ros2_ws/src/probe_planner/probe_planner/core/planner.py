@@ -79,6 +79,9 @@ _FORCE_CACHE_SIZE = 20_000
 #: of its nodes is split (the corpus' spring 4 %, cross 6 %, pin 7.5 %; every part at 12 %
 #: or more planned all its pairs), and the planner tries a denser contact set on it ...
 SPLIT_SCC_SHARE = 0.10
+#: ... or whose grasps cover less than this share of the sampled orientations (holes in
+#: the configuration space: the corpus' scan 91 %; no other part of the corpus is under) ...
+MIN_ORIENTATION_COVERAGE = 0.95
 #: ... of this many times ``n_contacts`` (66 for 44) ...
 DENSE_CONTACTS_FACTOR = 1.5
 #: ... at this minimum spacing [fraction of the object radius] instead of 0.10: a part whose
@@ -323,7 +326,8 @@ class Planner:
         ``contact_seed``).
     adaptive_contacts : bool
         With sampled contacts, a graph that is split (its largest strongly connected
-        component under :data:`SPLIT_SCC_SHARE` of the nodes) is built again on
+        component under :data:`SPLIT_SCC_SHARE` of the nodes) or has holes (grasps at
+        under :data:`MIN_ORIENTATION_COVERAGE` of the orientations) is built again on
         :data:`DENSE_CONTACTS_FACTOR` × ``n_contacts`` contacts at
         :data:`DENSE_SPACING_FRACTION` R, and that graph is kept if its largest component is
         larger (:attr:`contacts_densified`; both graphs are cached, so a reload makes the
@@ -361,16 +365,22 @@ class Planner:
         progress(f"{obj.name}: {contacts.n} contact points ({time.perf_counter() - t0:.2f} s)")
         require_contacts(obj, contacts)  # BAD_MESH, naming the part, below three
         graph = self._load_or_build(contacts, cache_dir, progress)
-        #: Whether the contacts are the denser set a split graph asked for.
+        #: Whether the contacts are the denser set a split graph (or one with holes) asked for.
         self.contacts_densified = False
         share = graph.largest_scc_nodes / max(graph.n_nodes, 1)
-        if adaptive and share < SPLIT_SCC_SHARE:
+        coverage = graph.orientation_coverage
+        if adaptive and (share < SPLIT_SCC_SHARE or coverage < MIN_ORIENTATION_COVERAGE):
             n_dense = round(DENSE_CONTACTS_FACTOR * self.params.n_contacts)
             dense = self._sample_contacts(n_dense, DENSE_SPACING_FRACTION * obj.radius)
             if dense.n > contacts.n:
+                why = (
+                    f"is split (its largest strongly connected component holds "
+                    f"{100 * share:.1f} % of the nodes)"
+                    if share < SPLIT_SCC_SHARE
+                    else f"has holes (grasps at {100 * coverage:.1f} % of the orientations)"
+                )
                 progress(
-                    f"{obj.name}: the graph on {contacts.n} contacts is split (its largest "
-                    f"strongly connected component holds {100 * share:.1f} % of the nodes): "
+                    f"{obj.name}: the graph on {contacts.n} contacts {why}: "
                     f"trying {dense.n} contacts at {DENSE_SPACING_FRACTION:g} R"
                 )
                 base_scc = graph.largest_scc_nodes
