@@ -146,6 +146,8 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("join-40", "start and goal joined to 40 samples at once", planner={"connect_k": 40}),
     Variant("no-refine", "no local refinement of the join on the retry (patch_k = 0)",
             planner={"patch_k": 0}),
+    Variant("fixed-contacts", "n_c contacts at 0.10 R always: no denser set for a split "
+            "graph or one with holes", planner={"adaptive_contacts": False}),
     Variant("no-rim-contacts", "every region keeps the full edge clearance (no contacts on "
             "rims and faces narrower than twice the clearance)", relax="no-rim-contacts"),
     *(

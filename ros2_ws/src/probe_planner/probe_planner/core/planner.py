@@ -419,7 +419,11 @@ class Planner:
             self.obj, n, rng, min_spacing=spacing, probe_margin=self.params.margin
         )
 
-    def _load_or_build(self, contacts: ContactSet, cache_dir, progress) -> ManipulationGraph:
+    def _load_or_build(
+        self, contacts: ContactSet, cache_dir: Path | None, progress: Progress
+    ) -> ManipulationGraph:
+        """The graph on ``contacts`` (this planner's probes and parameters), from the cache
+        or built (:func:`~probe_planner.core.graph_cache.load_or_build_graph`)."""
         spec = CellSpec(
             points_object=contacts.points,
             normals_object=contacts.normals,
