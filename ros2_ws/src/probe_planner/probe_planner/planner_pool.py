@@ -88,7 +88,7 @@ def check_mesh_limits(obj: ObjectModel, max_bytes: int, max_faces: int) -> None:
         )
 
 
-def _file_sha256(path, max_bytes: int) -> str | None:
+def _file_sha256(path: os.PathLike, max_bytes: int) -> str | None:
     """SHA-256 hex digest of a mesh file's bytes; None where the loader would refuse it
     (too big, unreadable): the load then raises its own error."""
     try:

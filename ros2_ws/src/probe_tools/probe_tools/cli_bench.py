@@ -33,16 +33,23 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
-from probe_tools.bench_report import machine_info, machine_md, md_table, pass_miss
+from probe_tools.bench_report import (
+    fmt_int,
+    machine_info,
+    machine_md,
+    md_table,
+    pass_miss,
+    summary_stats,
+    write_doc_section,
+)
 
 #: Targets [s], whole process (docs/benchmarks.md, "The command line as a user meets it").
 TARGET_HELP_S = 0.3
@@ -177,9 +184,7 @@ def _plan_run(cfg: CliConfig, part: Path, cache: Path, out: Path, env) -> Proces
         )
     graph = json.loads(out.read_text()).get("stats", {}).get("graph", {})
     out.unlink()
-    return ProcessRun(
-        **{**run.__dict__, "nodes": graph.get("nodes"), "from_cache": graph.get("from_cache")}
-    )
+    return replace(run, nodes=graph.get("nodes"), from_cache=graph.get("from_cache"))
 
 
 def run_cli(cfg: CliConfig, progress=lambda _msg: None) -> dict:
@@ -201,7 +206,7 @@ def run_cli(cfg: CliConfig, progress=lambda _msg: None) -> dict:
             run = time_process([*cfg.command, "--help"], env)
             if run.returncode != 0:
                 raise RuntimeError(f"probe-plan --help exited with {run.returncode}")
-            res["runs"]["help"].append(run.__dict__)
+            res["runs"]["help"].append(asdict(run))
             progress(f"--help {i + 1}/{cfg.runs}: {run.wall_s:.2f} s")
         for i in range(cfg.runs):
             # A new name and an empty cache: nothing of an earlier run can be reused.
@@ -209,10 +214,10 @@ def run_cli(cfg: CliConfig, progress=lambda _msg: None) -> dict:
             shutil.copyfile(cfg.part, part)
             cache = work / f"cache-{i}"
             cold = _plan_run(cfg, part, cache, work / "plan.json", env)
-            res["runs"]["cold"].append(cold.__dict__)
+            res["runs"]["cold"].append(asdict(cold))
             progress(f"cold {i + 1}/{cfg.runs}: {cold.wall_s:.2f} s, {cold.nodes} nodes")
             cached = _plan_run(cfg, part, cache, work / "plan.json", env)
-            res["runs"]["cached"].append(cached.__dict__)
+            res["runs"]["cached"].append(asdict(cached))
             progress(f"cached {i + 1}/{cfg.runs}: {cached.wall_s:.2f} s")
             if cold.from_cache or not cached.from_cache:
                 raise RuntimeError("the cold run found a cached graph or the cached run built one")
@@ -224,23 +229,23 @@ def run_cli(cfg: CliConfig, progress=lambda _msg: None) -> dict:
                 cfg, part, work / f"install-cache-{i}", work / "plan.json",
                 {**env, "NUMBA_CACHE_DIR": str(numba_cache)},
             )  # fmt: skip
-            res["runs"]["install"].append(run.__dict__)
+            res["runs"]["install"].append(asdict(run))
             progress(f"first after installing {i + 1}/{cfg.install_runs}: {run.wall_s:.2f} s")
     res["machine"]["loadavg_end"] = tuple(round(x, 2) for x in os.getloadavg())
     return res
 
 
-def _median(runs: list[dict], key: str) -> float | None:
-    values = [r[key] for r in runs if r[key] is not None]
-    return statistics.median(values) if values else None
+def _median(runs: list[dict], key: str) -> float:
+    """Median of one figure over the processes (NaN without values)."""
+    return summary_stats([r[key] for r in runs])["p50"]
 
 
 def _span(runs: list[dict], key: str) -> str:
-    values = [r[key] for r in runs if r[key] is not None]
-    if not values:
+    """``median (min–max)`` of one figure over the processes."""
+    st = summary_stats([r[key] for r in runs])
+    if st["n"] == 0:
         return "–"
-    med = statistics.median(values)
-    return f"{med:.2f}" if len(values) == 1 else f"{med:.2f} ({min(values):.2f}–{max(values):.2f})"
+    return f"{st['p50']:.2f}" + ("" if st["n"] == 1 else f" ({st['min']:.2f}–{st['max']:.2f})")
 
 
 def verdicts(res: dict) -> dict[str, bool]:
@@ -281,7 +286,7 @@ def format_cli(res: dict) -> str:
                 _span(runs[key], "answer_s"),
                 _span(runs[key], "cpu_s"),
                 f"{_median(runs[key], 'peak_rss_mib'):.0f}",
-                ", ".join(f"{n:,}".replace(",", " ") for n in sorted(nodes)) or "–",
+                ", ".join(fmt_int(n) for n in sorted(nodes)) or "–",
                 *targets[key],
             ]
         )
@@ -342,8 +347,6 @@ def main_cli(args, argv: Sequence[str], clock) -> int:
     if args.json:
         args.json.write_text(json.dumps(res, indent=1))
     if args.output is not None:
-        from probe_tools.bench_report import write_doc_section
-
         stamp = time.strftime("%Y-%m-%d %H:%M")
         write_doc_section(
             args.output / "benchmarks.md",

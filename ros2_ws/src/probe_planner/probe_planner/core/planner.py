@@ -367,7 +367,9 @@ class Planner:
         graph = self._load_or_build(contacts, cache_dir, progress)
         #: Whether the contacts are the denser set a split graph (or one with holes) asked for.
         self.contacts_densified = False
-        share = graph.largest_scc_nodes / max(graph.n_nodes, 1)
+        # The component is computed only here (or stored in the cache file): a planner
+        # with a fixed budget never needs it.
+        share = graph.largest_scc_nodes / max(graph.n_nodes, 1) if adaptive else 1.0
         coverage = graph.orientation_coverage
         if adaptive and (share < SPLIT_SCC_SHARE or coverage < MIN_ORIENTATION_COVERAGE):
             n_dense = round(DENSE_CONTACTS_FACTOR * self.params.n_contacts)
